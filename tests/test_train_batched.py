@@ -101,3 +101,29 @@ def test_a2c_gradient_is_the_same_with_the_input_tape(test_dataset, monkeypatch)
     taped = grads(True)
     plain = grads(False)
     assert all(torch.allclose(a, b, rtol=1e-4, atol=1e-6) for a, b in zip(taped, plain))
+
+
+def test_bf16_autocast_follows_the_fp32_gradient(test_dataset):
+    """precision=bf16 runs the matmuls in bfloat16 (the taped LSTM input projection included); the weights stay
+    float32 and the gradient points where the float32 one does."""
+    def grads(precision: str) -> torch.Tensor:
+        t = BatchedTrainer(_cfg(test_dataset, "trainer=a2c", "total_steps=80", f"precision={precision}"))
+        assert t.bf16 == (precision == "bf16")
+        t.collect()
+        t.update()
+        assert all(p.dtype == torch.float32 and p.grad.dtype == torch.float32 for p in t.policy.parameters())
+        return torch.cat([p.grad.flatten() for p in t.policy.parameters()])
+
+    g32, g16 = grads("fp32"), grads("bf16")
+    assert torch.isfinite(g16).all() and not torch.equal(g32, g16)
+    assert torch.nn.functional.cosine_similarity(g32, g16, dim=0) > 0.95
+
+
+def test_precision_option_is_checked(test_dataset):
+    from mtnav.train.config import TrainConfigError
+
+    with pytest.raises(TrainConfigError, match="'precision' is 'fp8'"):
+        _cfg(test_dataset, "precision=fp8")
+    with pytest.raises(TrainConfigError, match="precision=bf16' is for the batched trainers"):
+        _cfg(test_dataset, "trainer=a3c", "precision=bf16")
+    assert train_config("paper").precision == "auto" and train_config("paper").num_envs == 128

@@ -22,6 +22,8 @@ COMMAND_MODULES: tuple[str, ...] = (
     "mtnav.cli.quickstart",
     "mtnav.train.cli",
     "mtnav.viz.cli",
+    "mtnav.experiments.cli",
+    "mtnav.report.cli",
 )
 
 

@@ -3,6 +3,9 @@
 Importing this module registers the ``mtnav-model`` checkpoint format with the evaluation layer. The agent keeps
 one LSTM state per environment, clears it where an episode starts, acts by argmax (as the field evaluates) and
 keeps the last step's per-thinking activations (mean of each ``XT_c``) for the interpretability analysis.
+
+An MT-ZS policy carries its class embeddings in its weights; where the env does not add ``target_embedding`` (an
+evaluation env built before the checkpoint was read), the agent looks the target's up itself.
 """
 
 from __future__ import annotations
@@ -16,6 +19,7 @@ import torch
 from mtnav.evaluation.agents import AgentContext
 from mtnav.evaluation.checkpoints import register_checkpoint_format
 from mtnav.models.checkpoint import FORMAT, load_checkpoint
+from mtnav.models.embeddings import class_embeddings_of
 from mtnav.models.policy import ThinkingPolicy
 
 
@@ -40,6 +44,7 @@ class PolicyAgent:
         self._fresh = torch.ones(num_envs)
         self._gen = torch.Generator().manual_seed(seed)
         self.activations: dict[str, np.ndarray] = {}
+        self._class_embeddings = class_embeddings_of(model) if getattr(model.cfg, "zero_shot", False) else None
 
     def reset(self, mask: np.ndarray) -> None:
         """Rows where ``mask`` is true start a new episode: their recurrent state is cleared on the next act."""
@@ -47,7 +52,10 @@ class PolicyAgent:
 
     @torch.inference_mode()
     def act(self, obs: dict[str, np.ndarray]) -> np.ndarray:
-        logits, _, self.hidden, extras = self.model(to_tensors(obs), self.hidden, self._fresh)
+        batch = to_tensors(obs)
+        if self._class_embeddings is not None and "target_embedding" not in batch:
+            batch["target_embedding"] = self._class_embeddings[batch["target"].long()].float()
+        logits, _, self.hidden, extras = self.model(batch, self.hidden, self._fresh)
         self._fresh = torch.ones_like(self._fresh)
         self.activations = {k: v.numpy().copy() for k, v in extras.get("activations", {}).items()}
         if self.greedy:

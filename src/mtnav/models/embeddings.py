@@ -187,3 +187,12 @@ def class_embedding_matrix(source: str | EmbeddingSource, dim: int) -> torch.Ten
             "zero_shot=true needs the class embeddings: set embeddings=PATH (GloVe .txt or .hdf5) or embeddings=minilm"
         )
     return embed_names(source, TARGET_CLASSES, dim)
+
+
+def class_embeddings_of(model: torch.nn.Module) -> torch.Tensor | None:
+    """The ``(22, E)`` class-embedding buffer a zero-shot policy carries in its weights (None if it has none)."""
+    for module in model.modules():
+        buffer = getattr(module, "class_embeddings", None)
+        if isinstance(buffer, torch.Tensor):
+            return buffer
+    return None

@@ -55,13 +55,15 @@ class InputTape:
         x = torch.cat([u[0] for u in used])
         g = torch.cat([u[1] for u in used])
         w, b = self.cell.weight_ih, self.cell.bias_ih
-        for param, grad in ((w, g.t() @ x.detach()), (b, g.sum(0))):
+        low = g.dtype  # bfloat16 under autocast: the matmuls run in it, the gradients land in float32
+        dw = (g.t() @ x.detach().to(low)).to(w.dtype)
+        for param, grad in ((w, dw), (b, g.sum(0).to(b.dtype))):
             if param.grad is None:
                 param.grad = grad
             else:
                 param.grad.add_(grad)
         if x.requires_grad:
-            torch.autograd.backward(x, g @ w.detach())
+            torch.autograd.backward(x, (g @ w.detach().to(low)).to(x.dtype))
 
 
 def _lstm_cell(gates_ih: torch.Tensor, h: torch.Tensor, c: torch.Tensor, cell: nn.LSTMCell) -> State:

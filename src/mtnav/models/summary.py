@@ -16,6 +16,7 @@ from torch import nn
 
 from mtnav.constants import NUM_CLASSES
 from mtnav.models.config import ModelConfig
+from mtnav.models.embeddings import class_embeddings_of
 from mtnav.models.observation import dummy_observation
 from mtnav.models.policy import ThinkingPolicy, build_policy
 from mtnav.models.presets import preset_config
@@ -48,14 +49,6 @@ def _build_for_summary(cfg: ModelConfig) -> tuple[nn.Module, str | None]:
     return build_policy(cfg), None
 
 
-def _class_embeddings(model: nn.Module) -> torch.Tensor | None:
-    for module in model.modules():
-        buffer = getattr(module, "class_embeddings", None)
-        if isinstance(buffer, torch.Tensor):
-            return buffer
-    return None
-
-
 def model_summary(preset: str, overrides: Iterable[str] | Mapping[str, Any] = (), *, echo: bool = True) -> dict:
     """Build ``preset`` with ``overrides``, print its parts and one dummy forward; return the figures."""
     cfg = preset_config(preset, overrides)
@@ -63,7 +56,7 @@ def model_summary(preset: str, overrides: Iterable[str] | Mapping[str, Any] = ()
     model.eval()
     parts = model_parts(model)
     total = count_parameters(model)
-    obs = dummy_observation(1, target_embeddings=_class_embeddings(model) if cfg.zero_shot else None)
+    obs = dummy_observation(1, target_embeddings=class_embeddings_of(model) if cfg.zero_shot else None)
     hidden = model.initial_state(1)
     with torch.inference_mode():
         model(obs, hidden, torch.ones(1))  # the first call pays one-off allocation costs

@@ -79,4 +79,23 @@ def read_manifest(root: str | Path) -> Manifest | None:
     return Manifest.from_json(load_json(path), path)
 
 
-__all__ = ["MANIFEST_FILE", "MANIFEST_VERSION", "FEATURE_KINDS", "Manifest", "write_manifest", "read_manifest"]
+def dataset_fingerprint(root: str | Path) -> str:
+    """A short id of what a dataset is (source, seed, noise, features, scenes), for telling datasets apart.
+
+    Results and runs record it, so a checkpoint trained on one dataset is never reported as if it were trained on
+    another. A dataset without a manifest (downloaded data) is identified by its scene folders.
+    """
+    import hashlib
+    import json
+
+    root = Path(root)
+    manifest = read_manifest(root)
+    if manifest is None:
+        ident: object = {"scenes": sorted(p.name for p in root.iterdir() if p.is_dir() and p.name != "test_val_split")}
+    else:
+        ident = {k: v for k, v in manifest.to_json().items() if k != "build"}
+    return hashlib.sha256(json.dumps(ident, sort_keys=True).encode()).hexdigest()[:16]
+
+
+__all__ = ["MANIFEST_FILE", "MANIFEST_VERSION", "FEATURE_KINDS", "Manifest", "write_manifest", "read_manifest",
+           "dataset_fingerprint"]

@@ -1,6 +1,7 @@
 """``mtnav bench train``: the batched trainer's and the A3C trainer's throughput, their ratio, and memory.
 
-Targets (issue #5), ``paper`` preset on the machine's cores: the batched trainer >= 500 environment steps/s and
+Targets (issue #5), ``paper`` preset on the machine's cores (the batched trainer with its 128 environments and
+``precision=auto``: bf16 matmuls where the CPU has AVX512-BF16/AMX or on a GPU; A3C in float32 as the paper ran it): the batched trainer >= 500 environment steps/s and
 >= 15x the A3C trainer (as many workers as cores) in the same run; the batched trainer's resident memory with the
 whole 120-scene dataset <= 4 GB. Both trainers run in memory (no run folder); throughput is counted after a
 warm-up (the first update; the A3C workers' start-up), so it is the steady rate of training, losses included.
@@ -43,6 +44,7 @@ def bench_batched(data: str, seconds: float, overrides: list[str]) -> dict[str, 
         steps += cfg.rollout * cfg.num_envs
     rate = steps / (time.perf_counter() - t0)
     return {"batched_steps_per_s": round(rate, 1), "num_envs": cfg.num_envs, "rollout": cfg.rollout,
+            "precision": "bf16" if trainer.bf16 else "fp32",
             "scenes_loaded": len(trainer.env.bank.names) + len(validator.env.bank.names), "threads": cfg.threads or default_threads()}
 
 
@@ -70,8 +72,8 @@ def bench_train(data: str | Path, seconds: float = 30.0, overrides: list[str] | 
         out[f"{key}_ok"] = bool(out[key] <= target) if key == "rss_mb" else bool(out[key] >= target)
     print(f"train bench on {data} ({b['scenes_loaded']} train + val scenes loaded), paper preset, {out['cores']} cores")
     print(f"  batched A2C  {b['batched_steps_per_s']:8.1f} env steps/s  (target >= {TARGETS['batched_steps_per_s']:.0f};"
-          f" {b['num_envs']} envs x {b['rollout']} steps)")
-    print(f"  A3C          {a['a3c_steps_per_s']:8.1f} env steps/s  ({a['a3c_workers']} workers)")
+          f" {b['num_envs']} envs x {b['rollout']} steps, {b['precision']} matmuls)")
+    print(f"  A3C          {a['a3c_steps_per_s']:8.1f} env steps/s  ({a['a3c_workers']} workers, fp32 as the paper's)")
     print(f"  ratio        {out['ratio']:8.1f}x            (target >= {TARGETS['ratio']:.0f}x)")
     print(f"  batched trainer peak resident memory {rss:,.0f} MB (target <= {TARGETS['rss_mb']:,.0f})")
     return out

@@ -45,6 +45,23 @@ def pick_device(name: str) -> torch.device:
     return torch.device(name)
 
 
+def bf16_is_fast(device: torch.device) -> bool:
+    """Whether bfloat16 matmuls beat float32 here: a GPU that supports them, or a CPU with AVX512-BF16 / AMX."""
+    if device.type == "cuda":
+        return bool(torch.cuda.is_bf16_supported())
+    try:
+        with open("/proc/cpuinfo") as f:
+            flags = next((line for line in f if line.startswith("flags")), "")
+    except OSError:
+        return False
+    return " avx512_bf16" in flags or " amx_bf16" in flags
+
+
+def use_bf16(precision: str, device: torch.device) -> bool:
+    """The training option ``precision`` (fp32, bf16, auto) resolved on ``device``."""
+    return precision == "bf16" or (precision == "auto" and bf16_is_fast(device))
+
+
 def default_threads(world: int = 1) -> int:
     """Cores this process may use, shared among the local ranks."""
     try:

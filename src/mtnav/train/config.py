@@ -24,6 +24,7 @@ from mtnav.models.presets import preset_config
 
 TRAINERS: tuple[str, ...] = ("a2c", "ppo", "a3c")
 DEVICES: tuple[str, ...] = ("auto", "cpu", "cuda")
+PRECISIONS: tuple[str, ...] = ("fp32", "bf16", "auto")
 DEFAULT_DATA = "data/ithor"
 
 
@@ -73,6 +74,7 @@ class TrainConfig:
     seed: int = 0
     device: str = "auto"  # auto: cuda when there is one, else cpu
     threads: int = 0  # torch threads per process; 0 = all cores (batched) / 1 (each A3C worker)
+    precision: str = "fp32"  # batched: fp32 | bf16 autocast (bf16 matmuls, fp32 weights) | auto (bf16 where fast)
 
     def __post_init__(self) -> None:
         self.validate()
@@ -81,6 +83,12 @@ class TrainConfig:
         """Refuse inconsistent values with a message naming the option."""
         if self.trainer not in TRAINERS:
             raise TrainConfigError(f"training option 'trainer' is {self.trainer!r}; choose one of {', '.join(TRAINERS)}")
+        if self.precision not in PRECISIONS:
+            raise TrainConfigError(f"training option 'precision' is {self.precision!r}; choose one of "
+                                   f"{', '.join(PRECISIONS)}")
+        if self.precision == "bf16" and self.trainer == "a3c":  # auto means fp32 there
+            raise TrainConfigError("training option 'precision=bf16' is for the batched trainers (a2c, ppo); the "
+                                   "A3C trainer runs in float32, as the paper's")
         if self.device not in DEVICES:
             raise TrainConfigError(f"training option 'device' is {self.device!r}; choose one of {', '.join(DEVICES)}")
         for name in ("num_envs", "rollout", "workers", "a3c_rollout", "ppo_epochs", "ppo_minibatches", "val_episodes", "val_envs",
@@ -192,10 +200,10 @@ def split_overrides(items: Iterable[str]) -> tuple[dict[str, Any], dict[str, Any
 
 # ------------------------------------------------------------------------------------------------------ presets
 # `paper`: the seed's settings (3M episodes, R_MA in the first 0.2M, the paper-size MT model), batched A2C with
-# the family's loss and optimiser. `quick`: the `small` model, tuned to learn on 2 CPU cores in <= 15 minutes.
+# the family's loss and optimiser, 128 environments, bf16 matmuls where the hardware runs them fast. `quick`: the `small` model, tuned to learn on 2 CPU cores in <= 15 minutes.
 TRAIN_PRESETS: dict[str, dict[str, Any]] = {
-    "paper": dict(model="paper", trainer="a2c", num_envs=64, rollout=20, total_episodes=3_000_000,
-                  val_interval=2_000_000, val_episodes=250, ckpt_interval=1_000_000),
+    "paper": dict(model="paper", trainer="a2c", num_envs=128, rollout=20, precision="auto",
+                  total_episodes=3_000_000, val_interval=2_000_000, val_episodes=250, ckpt_interval=1_000_000),
     "quick": dict(model="small", trainer="a2c", num_envs=32, rollout=20, lr=7e-4, adam_eps=1e-5, amsgrad=False,
                   gae_lambda=0.95, max_grad_norm=10.0, total_steps=500_000, val_interval=100_000,
                   val_episodes=25, ckpt_interval=50_000,

@@ -1,0 +1,4 @@
+# Uniform random actions (Done included): nothing to train.
+description: Random
+dataset: ithor
+model: random

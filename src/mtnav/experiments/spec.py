@@ -1,0 +1,227 @@
+"""Experiments and budgets as YAML files: what one row of the paper's tables is, and how hard to train it.
+
+An **experiment** (``files/<name>.yaml``) is one row: a model preset with its options, the dataset it trains and
+is evaluated on, and any training option of its own (keys ``description``, ``dataset``, ``model``,
+``model_overrides``, ``train_overrides``). A **budget** (``budgets/<name>.yaml``: ``smoke``, ``quick``, ``paper``)
+says how every experiment is run for a report: the seeds, the datasets (folder, scenes, evaluated split and
+episodes), the training preset with the options that cap it, and which experiments the report needs.
+
+A name is looked up among the files shipped with mtnav; a path to a ``.yaml`` file is read as is, so a researcher
+adds an experiment or a budget by writing one file. Unknown keys and wrong types are errors naming file and key.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from importlib import resources
+from pathlib import Path
+from typing import Any
+
+from mtnav.models.config import ConfigError
+from mtnav.models.presets import preset_config
+
+
+class ExperimentError(ValueError):
+    """A malformed or unknown experiment or budget file; the message names the file and key."""
+
+
+EXPERIMENT_KEYS = {"description", "dataset", "model", "model_overrides", "train_overrides"}
+BUDGET_KEYS = {"description", "seeds", "jobs", "datasets", "train", "eval", "experiments", "figure_experiment",
+               "first_seed_only"}
+DATASET_KEYS = {"path", "scenes", "split", "episodes"}
+TRAIN_KEYS = {"preset", "options", "model_options"}
+EVAL_KEYS = {"record_episodes"}
+
+
+@dataclass(frozen=True)
+class Experiment:
+    """One row of the paper's tables: a model preset, its options, and the dataset it runs on."""
+
+    name: str
+    description: str
+    dataset: str
+    model: str
+    model_overrides: dict[str, Any] = field(default_factory=dict)
+    train_overrides: dict[str, Any] = field(default_factory=dict)
+    source: str = ""
+
+    @property
+    def trains(self) -> bool:
+        """Random has nothing to train: it is only evaluated."""
+        return preset_config(self.model, _as_items(self.model_overrides)).agent == "thinking"
+
+    @property
+    def zero_shot(self) -> bool:
+        """MT-ZS needs a class-embedding source to be built."""
+        return bool(preset_config(self.model, _as_items(self.model_overrides)).zero_shot)
+
+
+@dataclass(frozen=True)
+class DatasetSpec:
+    """A dataset a budget uses: its folder (``{out}`` = the report folder), scenes to build, what is evaluated."""
+
+    name: str
+    path: str
+    scenes: tuple[str, ...] | None
+    split: str
+    episodes: int | None  # first N of each room type's list; None = all
+
+    def folder(self, out: Path) -> Path:
+        return Path(self.path.replace("{out}", str(out)))
+
+
+@dataclass(frozen=True)
+class Budget:
+    """How a report runs every experiment (a report preset)."""
+
+    name: str
+    description: str
+    seeds: tuple[int, ...]
+    jobs: int
+    datasets: dict[str, DatasetSpec]
+    train_preset: str
+    train_options: dict[str, Any]
+    model_options: dict[str, Any]
+    experiments: tuple[str, ...]
+    figure_experiment: str
+    record_episodes: int
+    first_seed_only: tuple[str, ...] = ()  # experiments run at the first seed only (a smaller budget)
+    source: str = ""
+
+    def seeds_of(self, experiment: str) -> tuple[int, ...]:
+        return self.seeds[:1] if experiment in self.first_seed_only else self.seeds
+
+
+# ------------------------------------------------------------------------------------------------------ files
+def _package_files(folder: str) -> dict[str, Path]:
+    root = resources.files("mtnav.experiments").joinpath(folder)
+    return {Path(str(p)).stem: Path(str(p)) for p in root.iterdir() if str(p).endswith(".yaml")}
+
+
+def experiment_names() -> list[str]:
+    return sorted(_package_files("files"))
+
+
+def budget_names() -> list[str]:
+    return sorted(_package_files("budgets"))
+
+
+def _locate(name: str, folder: str, what: str) -> Path:
+    path = Path(name)
+    if path.suffix in (".yaml", ".yml"):
+        if not path.is_file():
+            raise ExperimentError(f"{what} file {path} does not exist")
+        return path
+    known = _package_files(folder)
+    if name not in known:
+        raise ExperimentError(f"unknown {what} {name!r}; known: {', '.join(sorted(known))} (or a path to a .yaml file)")
+    return known[name]
+
+
+def _read_yaml(path: Path, allowed: set[str], what: str) -> dict[str, Any]:
+    import yaml
+
+    try:
+        data = yaml.safe_load(path.read_text())
+    except yaml.YAMLError as e:
+        raise ExperimentError(f"{path}: not readable YAML ({e})") from None
+    if not isinstance(data, dict):
+        raise ExperimentError(f"{path}: a {what} file must be a mapping")
+    unknown = sorted(set(data) - allowed)
+    if unknown:
+        raise ExperimentError(f"{path}: unknown key(s) {', '.join(unknown)} (a {what} has {', '.join(sorted(allowed))})")
+    return data
+
+
+def _need(data: dict, key: str, kind: type | tuple[type, ...], path: Path, default: Any = ...) -> Any:
+    if key not in data or data[key] is None:
+        if default is ...:
+            raise ExperimentError(f"{path}: key {key!r} is missing")
+        return default
+    value = data[key]
+    if not isinstance(value, kind) or (kind is int and isinstance(value, bool)):
+        raise ExperimentError(f"{path}: key {key!r} must be {getattr(kind, '__name__', kind)}, got {value!r}")
+    return value
+
+
+def _as_items(options: dict[str, Any]) -> list[str]:
+    """``{"zs_split": "14/8"}`` -> ``["zs_split=14/8"]`` (lists as ``a,b``), the form every config parser takes."""
+    out = []
+    for key, value in options.items():
+        if isinstance(value, (list, tuple)):
+            value = ",".join(map(str, value))
+        elif isinstance(value, bool):
+            value = str(value).lower()
+        out.append(f"{key}={value}")
+    return out
+
+
+def load_experiment(name: str) -> Experiment:
+    """The experiment called ``name`` (shipped with mtnav) or in the YAML file ``name``."""
+    path = _locate(name, "files", "experiment")
+    data = _read_yaml(path, EXPERIMENT_KEYS, "experiment")
+    exp = Experiment(
+        name=path.stem, description=str(_need(data, "description", str, path, path.stem)),
+        dataset=_need(data, "dataset", str, path), model=_need(data, "model", str, path),
+        model_overrides=dict(_need(data, "model_overrides", dict, path, {})),
+        train_overrides=dict(_need(data, "train_overrides", dict, path, {})), source=str(path))
+    try:
+        preset_config(exp.model, _as_items(exp.model_overrides))
+    except ConfigError as e:
+        raise ExperimentError(f"{path}: {e}") from None
+    return exp
+
+
+def load_budget(name: str) -> Budget:
+    """The budget (report preset) called ``name`` or in the YAML file ``name``; its experiments are checked too."""
+    path = _locate(name, "budgets", "report preset")
+    data = _read_yaml(path, BUDGET_KEYS, "report preset")
+    seeds = _need(data, "seeds", list, path)
+    if not seeds or not all(isinstance(s, int) and not isinstance(s, bool) and s >= 0 for s in seeds):
+        raise ExperimentError(f"{path}: key 'seeds' must be a non-empty list of integers >= 0, got {seeds!r}")
+    datasets = {}
+    for dname, spec in _need(data, "datasets", dict, path).items():
+        where = path.with_name(f"{path.name}:datasets.{dname}")
+        if not isinstance(spec, dict):
+            raise ExperimentError(f"{where}: must be a mapping")
+        unknown = sorted(set(spec) - DATASET_KEYS)
+        if unknown:
+            raise ExperimentError(f"{where}: unknown key(s) {', '.join(unknown)}")
+        scenes = _need(spec, "scenes", list, where, None)
+        split = _need(spec, "split", str, where)
+        if split not in ("val", "test"):
+            raise ExperimentError(f"{where}: key 'split' must be val or test, got {split!r}")
+        datasets[dname] = DatasetSpec(dname, _need(spec, "path", str, where), tuple(scenes) if scenes else None,
+                                      split, _need(spec, "episodes", int, where, None))
+    train = _need(data, "train", dict, path)
+    unknown = sorted(set(train) - TRAIN_KEYS)
+    if unknown:
+        raise ExperimentError(f"{path}: unknown key(s) under 'train': {', '.join(unknown)}")
+    ev = _need(data, "eval", dict, path, {})
+    unknown = sorted(set(ev) - EVAL_KEYS)
+    if unknown:
+        raise ExperimentError(f"{path}: unknown key(s) under 'eval': {', '.join(unknown)}")
+    jobs = _need(data, "jobs", int, path, 1)
+    if jobs < 1:
+        raise ExperimentError(f"{path}: key 'jobs' must be >= 1, got {jobs}")
+    budget = Budget(
+        name=path.stem, description=str(_need(data, "description", str, path, "")), seeds=tuple(seeds), jobs=jobs,
+        datasets=datasets, train_preset=_need(train, "preset", str, path),
+        train_options=dict(_need(train, "options", dict, path, {})),
+        model_options=dict(_need(train, "model_options", dict, path, {})),
+        experiments=tuple(_need(data, "experiments", list, path)),
+        figure_experiment=_need(data, "figure_experiment", str, path, "mt"),
+        record_episodes=_need(ev, "record_episodes", int, path, 10),
+        first_seed_only=tuple(_need(data, "first_seed_only", list, path, [])), source=str(path))
+    stray = [e for e in budget.first_seed_only if e not in budget.experiments]
+    if stray:
+        raise ExperimentError(f"{path}: 'first_seed_only' names {stray[0]!r}, which is not one of 'experiments'")
+    for name in budget.experiments:
+        exp = load_experiment(name)
+        if exp.dataset not in datasets:
+            raise ExperimentError(f"{path}: experiment {name!r} runs on dataset {exp.dataset!r}, which 'datasets' "
+                                  f"does not define ({', '.join(datasets)})")
+    if budget.figure_experiment not in budget.experiments:
+        raise ExperimentError(f"{path}: key 'figure_experiment' ({budget.figure_experiment!r}) is not one of "
+                              "'experiments'")
+    return budget

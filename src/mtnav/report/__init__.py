@@ -1,0 +1,1 @@
+"""The paper's tables and figures from our runs: ``mtnav report PRESET`` (see :mod:`mtnav.report.build`)."""

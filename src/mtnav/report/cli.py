@@ -1,0 +1,38 @@
+"""``mtnav report PRESET``: train (or reuse) and evaluate every experiment of a report preset, write the report."""
+
+from __future__ import annotations
+
+import argparse
+
+
+def register(sub: argparse._SubParsersAction) -> None:
+    p = sub.add_parser("report", help="the paper's tables and figures: train/reuse, evaluate, write a Markdown report",
+                       description="Runs every (experiment, seed) of a report preset that is not done yet and "
+                                   "writes OUT/report.md with its tables and figures (OUT/report.partial.md when "
+                                   "something is missing; a complete report.md is never replaced by a partial one).")
+    p.add_argument("preset", metavar="PRESET", help="report preset: smoke, quick, paper (mtnav experiment list), or a .yaml file")
+    p.add_argument("--out", default=None, metavar="DIR", help="report folder (default: reports/PRESET)")
+    p.add_argument("--jobs", type=int, default=None, metavar="N",
+                   help="runs side by side, each with its share of the cores (default: the preset's)")
+    p.add_argument("--no-train", action="store_true",
+                   help="only reuse finished runs under OUT/runs; a missing one is an error")
+    p.add_argument("--only", nargs="+", default=None, metavar="EXPERIMENT",
+                   help="run only these experiments (the report is then partial)")
+    p.add_argument("--embeddings", default=None, metavar="GLOVE|minilm",
+                   help="class embeddings for the zero-shot experiments (a GloVe .txt/.hdf5 file, or minilm); "
+                        "without them Tables 4 and 9 are left out")
+    p.set_defaults(func=run)
+
+
+def run(args: argparse.Namespace) -> int:
+    from mtnav.report.build import make_report
+
+    result = make_report(args.preset, args.out, jobs=args.jobs, allow_train=not args.no_train, only=args.only,
+                         embeddings=args.embeddings)
+    state = "complete" if result.complete else "PARTIAL"
+    print(f"report {state}: {result.markdown} ({result.seconds / 60:.1f} min)")
+    for f in result.failures:
+        print(f"  failed: {f}")
+    if result.missing:
+        print(f"  missing: {', '.join(result.missing)}")
+    return 0 if result.complete or args.only else 1
