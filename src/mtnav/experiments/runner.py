@@ -22,7 +22,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-from mtnav.experiments.spec import Budget, Experiment, ExperimentError, _as_items, load_experiment
+from mtnav.experiments.spec import Budget, Experiment, ExperimentError, as_items, load_experiment
 from mtnav.fileio import atomic_write_text
 
 
@@ -64,8 +64,8 @@ def train_config_for(exp: Experiment, budget: Budget, seed: int, out: Path, thre
 
     data = budget.datasets[exp.dataset].folder(out)
     items = [f"model={exp.model}", f"name={exp.name}", f"seed={seed}", f"data={data}", "progress=false",
-             f"threads={threads}", *_as_items(budget.train_options), *_as_items(budget.model_options),
-             *_as_items(exp.model_overrides), *_as_items(exp.train_overrides)]
+             f"threads={threads}", *as_items(budget.train_options), *as_items(budget.model_options),
+             *as_items(exp.model_overrides), *as_items(exp.train_overrides)]
     if exp.zero_shot:
         if not embeddings:
             raise ExperimentError(f"experiment {exp.name!r} is zero-shot: give the class embeddings "

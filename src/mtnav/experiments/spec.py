@@ -48,12 +48,12 @@ class Experiment:
     @property
     def trains(self) -> bool:
         """Random has nothing to train: it is only evaluated."""
-        return preset_config(self.model, _as_items(self.model_overrides)).agent == "thinking"
+        return preset_config(self.model, as_items(self.model_overrides)).agent == "thinking"
 
     @property
     def zero_shot(self) -> bool:
         """MT-ZS needs a class-embedding source to be built."""
-        return bool(preset_config(self.model, _as_items(self.model_overrides)).zero_shot)
+        return bool(preset_config(self.model, as_items(self.model_overrides)).zero_shot)
 
 
 @dataclass(frozen=True)
@@ -144,7 +144,7 @@ def _need(data: dict, key: str, kind: type | tuple[type, ...], path: Path, defau
     return value
 
 
-def _as_items(options: dict[str, Any]) -> list[str]:
+def as_items(options: dict[str, Any]) -> list[str]:
     """``{"zs_split": "14/8"}`` -> ``["zs_split=14/8"]`` (lists as ``a,b``), the form every config parser takes."""
     out = []
     for key, value in options.items():
@@ -166,7 +166,7 @@ def load_experiment(name: str) -> Experiment:
         model_overrides=dict(_need(data, "model_overrides", dict, path, {})),
         train_overrides=dict(_need(data, "train_overrides", dict, path, {})), source=str(path))
     try:
-        preset_config(exp.model, _as_items(exp.model_overrides))
+        preset_config(exp.model, as_items(exp.model_overrides))
     except ConfigError as e:
         raise ExperimentError(f"{path}: {e}") from None
     return exp

@@ -146,8 +146,8 @@ def hardware() -> str:
            f"torch {torch.__version__}"
 
 
-def write_figures(budget: Budget, out: Path, tables: list[Table], evals: dict[str, list[dict[str, Any]]],
-                  data: dict[str, Path], log: Callable[[str], None]) -> list[Path]:
+def write_figures(budget: Budget, out: Path, tables: list[Table], data: dict[str, Path],
+                  log: Callable[[str], None]) -> list[Path]:
     from mtnav.report import figures
 
     folder = out / "figures"
@@ -155,17 +155,14 @@ def write_figures(budget: Budget, out: Path, tables: list[Table], evals: dict[st
     by_key = {t.key: t for t in tables}
     if "table1" in by_key:
         written.append(figures.ablation_figure(folder / "ablation.png", by_key["table1"]))
-    if "doa" in evals and "mt" in evals:
-        def per_target(exp: str, key: str) -> dict[str, Cell]:
-            from mtnav.report.tables import _cells
-
-            targets = sorted({t for r in evals[exp] for t in r["breakdown"]["target"]})
-            return {t: _cells(evals[exp], [key], lambda r, t=t: r["breakdown"]["target"].get(t))[0] for t in targets}
-        written.append(figures.per_target_figure(folder / "per_target_sr.png", per_target("doa", "success"),
-                                                 per_target("mt", "success"), "success", "SR (%)", "success"))
-        for key, label in (("ssr", "SSR (%)"), ("nsnpl", "NSNPL (%)"), ("rep", "REP (%)"), ("cp", "CP (%)")):
-            written.append(figures.per_target_figure(folder / f"per_target_{key}.png", per_target("doa", key),
-                                                     per_target("mt", key), key, label, key))
+    if "table10" in by_key and "table11" in by_key:  # Figures 4 and 7: the per-target tables drawn
+        def column(table: Table, name: str) -> dict[str, Cell]:
+            j = table.columns.index(name)
+            return {r.label: r.cells[j] for r in table.rows if r.source == "ours" and isinstance(r.cells[j], Cell)}
+        for name, key in (("SR", "success"), ("SSR", "ssr"), ("NSNPL", "nsnpl"), ("REP", "rep"), ("CP", "cp")):
+            stem = "sr" if key == "success" else key
+            written.append(figures.per_target_figure(folder / f"per_target_{stem}.png", column(by_key["table10"], name),
+                                                     column(by_key["table11"], name), f"{name} (%)", key))
     runs = {e: [run_dir(out, Job(e, s)) for s in budget.seeds_of(e)] for e in budget.experiments}
     curve = figures.learning_curves(folder / "learning_curves.png", runs)
     if curve:
@@ -272,7 +269,7 @@ def make_report(preset: str, out: str | Path | None = None, jobs: int | None = N
     complete = not missing and not failures and not only
     figs = []
     try:
-        figs = write_figures(budget, out, tables, evals, data, log)
+        figs = write_figures(budget, out, tables, data, log)
     except Exception as e:  # noqa: BLE001 — a figure must not cost the tables
         failures.append(f"figures: {type(e).__name__}: {e}")
         log(f"FAILED figures: {e}\n{traceback.format_exc()}")

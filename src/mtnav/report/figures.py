@@ -26,9 +26,10 @@ def _column(table: Table, name: str, source: str = "ours") -> tuple[list[str], l
     return [r.label for r in rows], [r.cells[j] for r in rows]
 
 
-def per_target_figure(path: Path, doa: dict[str, Cell], mt: dict[str, Cell], metric: str, title: str,
+def per_target_figure(path: Path, doa: dict[str, Cell], mt: dict[str, Cell], title: str,
                       paper_key: str | None = None) -> Path:
-    """Bars of ``metric`` per target class, DOA beside MT (ours, with seed std), the paper's values as markers."""
+    """Bars of one figure per target class, DOA beside MT (ours, with seed std), the paper's (``paper_key`` of
+    Tables 10/11) as markers."""
     targets = sorted(set(doa) | set(mt))
     x = np.arange(len(targets))
     fig, ax = plt.subplots(figsize=(max(6.0, 0.45 * len(targets) + 2), 3.4), dpi=110)

@@ -73,12 +73,12 @@ def display(key: str, value: float | None) -> float | None:
     return 100.0 * float(value) if key.removeprefix(L5) in PERCENT_KEYS else float(value)
 
 
-def _summary_getter(key: str) -> Callable[[dict[str, Any]], float | None]:
-    return lambda r: display(key, r["summary"].get(key))
+Pick = Callable[[dict[str, Any]], dict[str, Any] | None]  # results -> the group of figures a cell reads
 
 
-def _cells(runs: list[dict[str, Any]], keys: Sequence[str],
-           pick: Callable[[dict[str, Any]], dict[str, Any] | None] = lambda r: r["summary"]) -> list[Cell | None]:
+def cells_over_seeds(runs: list[dict[str, Any]], keys: Sequence[str], pick: Pick = lambda r: r["summary"]
+                     ) -> list[Cell | None]:
+    """One :class:`Cell` per key: that figure of ``pick(results)`` in each seed's results, in display units."""
     out: list[Cell | None] = []
     for key in keys:
         per_seed = []
@@ -90,9 +90,9 @@ def _cells(runs: list[dict[str, Any]], keys: Sequence[str],
 
 
 def _ours(label: str, evals: Evals, exp: str, keys: Sequence[str], missing: dict[str, list[str]],
-          pick: Callable[[dict[str, Any]], dict[str, Any] | None] = lambda r: r["summary"], lead: list[str] | None = None
+          pick: Pick = lambda r: r["summary"], lead: list[str] | None = None
           ) -> Row:
-    return Row(label, _cells(evals.get(exp, []), keys, pick), "ours", list(lead or []), missing.get(exp, []))
+    return Row(label, cells_over_seeds(evals.get(exp, []), keys, pick), "ours", list(lead or []), missing.get(exp, []))
 
 
 def _paper(values: dict[str, float] | Sequence[float] | None, keys: Sequence[str], lead_width: int = 0,
@@ -196,7 +196,7 @@ def zero_shot(evals: Evals, missing: dict[str, list[str]]) -> Table:
             cells: list[Cell | float | None] = []
             for part in ("unseen", "seen"):
                 keep = (lambda e, u=unseen: e["target"] in u) if part == "unseen" else (lambda e, u=unseen: e["target"] not in u)
-                cells += _cells(evals.get(name, []), keys, lambda r, k=keep: _subset_summary(r, k))
+                cells += cells_over_seeds(evals.get(name, []), keys, lambda r, k=keep: _subset_summary(r, k))
             rows.append(Row(label, cells, "ours", [split], missing.get(name, [])))
             ref = paper.TABLE9[(paper_name, split)]
             rows.append(Row("paper", [ref["unseen"].get(k) for k in keys] + [ref["seen"].get(k) for k in keys],
