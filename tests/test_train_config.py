@@ -94,3 +94,10 @@ def test_zero_shot_training_draws_only_seen_goals(test_dataset):
     assert goals and not goals & set(unseen_classes("14/8"))
     plain = {TARGET_CLASSES[sample_training_episode(rng, SceneProvider(ds), names).target] for _ in range(300)}
     assert plain & set(unseen_classes("14/8"))  # without the filter the unseen goals do come up
+
+
+def test_only_the_train_bench_takes_options(capsys):
+    from mtnav.cli.main import main
+
+    assert main(["bench", "env", "precision=fp32"]) == 2
+    assert "only `mtnav bench train` takes key=value options" in capsys.readouterr().err

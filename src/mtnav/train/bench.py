@@ -48,23 +48,24 @@ def bench_batched(data: str, seconds: float, overrides: list[str]) -> dict[str, 
             "scenes_loaded": len(trainer.env.bank.names) + len(validator.env.bank.names), "threads": cfg.threads or default_threads()}
 
 
-def bench_a3c(data: str, seconds: float, overrides: list[str]) -> dict[str, Any]:
+def bench_a3c(data: str, seconds: float) -> dict[str, Any]:
     from mtnav.train.a3c import A3CTrainer
     from mtnav.train.config import train_config
 
     workers = default_threads()
     cfg = train_config("paper", [f"data={data}", "trainer=a3c", f"workers={workers}", "total_steps=1000000000",
-                                 "progress=false", *overrides])
+                                 "progress=false", "precision=fp32"])
     trainer = A3CTrainer(cfg)
     out = trainer.measure(seconds)
     return {"a3c_steps_per_s": round(out, 2), "a3c_workers": workers}
 
 
 def bench_train(data: str | Path, seconds: float = 30.0, overrides: list[str] | None = None) -> dict[str, Any]:
+    """Both trainers on ``data``; ``overrides`` (key=value) change the batched trainer's ``paper`` config only."""
     overrides = list(overrides or [])
     b = bench_batched(str(data), seconds, overrides)
     rss = _peak_rss_mb()
-    a = bench_a3c(str(data), seconds, overrides)
+    a = bench_a3c(str(data), seconds)
     out = {**b, **a, "ratio": round(b["batched_steps_per_s"] / max(a["a3c_steps_per_s"], 1e-9), 1),
            "rss_mb": round(rss), "cores": default_threads(), "cpu_count": os.cpu_count()}
     for key, target in TARGETS.items():
@@ -84,9 +85,10 @@ def bench_train_cli(args: argparse.Namespace) -> dict[str, Any]:
     (the memory target is about the 120-scene dataset: build it with ``mtnav data build`` and pass it)."""
     seconds = 5.0 if getattr(args, "quick", False) else 30.0
     data = getattr(args, "data", None)
+    options = list(getattr(args, "options", None) or [])
     if data is not None and Path(data).is_dir():
-        return bench_train(data, seconds)
+        return bench_train(data, seconds, options)
     from mtnav.offline.build import build_test_dataset
 
     with tempfile.TemporaryDirectory(prefix="mtnav-bench-") as tmp:
-        return bench_train(build_test_dataset(Path(tmp) / "ds"), seconds)
+        return bench_train(build_test_dataset(Path(tmp) / "ds"), seconds, options)
