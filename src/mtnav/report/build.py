@@ -147,6 +147,7 @@ def hardware() -> str:
 
 
 def write_figures(budget: Budget, out: Path, tables: list[Table], data: dict[str, Path],
+                  recorded: dict[str, Any] | None, phases: dict[str, Any] | None,
                   log: Callable[[str], None]) -> list[Path]:
     from mtnav.report import figures
 
@@ -167,12 +168,11 @@ def write_figures(budget: Budget, out: Path, tables: list[Table], data: dict[str
     curve = figures.learning_curves(folder / "learning_curves.png", runs)
     if curve:
         written.append(curve)
-    rec = recorded_path(out, Job(budget.figure_experiment, budget.seeds[0]))
-    if rec.is_file():
+    if recorded is not None and phases is not None:
         exp = load_experiment(budget.figure_experiment)
-        written += figures.episode_figures(folder, json.loads(rec.read_text()), data[exp.dataset])
+        written += figures.episode_figures(folder, recorded, phases, data[exp.dataset])
     else:
-        log(f"no recorded evaluation at {rec}: Figure 6 skipped")
+        log(f"no recorded evaluation of {budget.figure_experiment}: Figure 6 skipped")
     return written
 
 
@@ -267,19 +267,24 @@ def make_report(preset: str, out: str | Path | None = None, jobs: int | None = N
     missing = [f"{e} {s}" for e, seeds in missing_by_exp.items() for s in seeds]
     tables = all_tables(evals, missing_by_exp)
     complete = not missing and not failures and not only
+    recorded = phases = None  # the recorded evaluation behind Figure 6 and the phase summary, read once
+    rec = recorded_path(out, Job(budget.figure_experiment, budget.seeds[0]))
+    if rec.is_file():
+        from mtnav.viz.activations import phase_summary
+
+        recorded = json.loads(rec.read_text())
+        phases = phase_summary(recorded["episodes"], where=str(rec))
     figs = []
     try:
-        figs = write_figures(budget, out, tables, data, log)
+        figs = write_figures(budget, out, tables, data, recorded, phases, log)
     except Exception as e:  # noqa: BLE001 — a figure must not cost the tables
         failures.append(f"figures: {type(e).__name__}: {e}")
         log(f"FAILED figures: {e}\n{traceback.format_exc()}")
         complete = False
-    phases = None
-    rec = recorded_path(out, Job(budget.figure_experiment, budget.seeds[0]))
-    if rec.is_file():
-        from mtnav.viz.activations import format_summary, phase_summary
+    if phases is not None:
+        from mtnav.viz.activations import format_summary
 
-        phases = format_summary(phase_summary(json.loads(rec.read_text())["episodes"], where=str(rec)))
+        phases = format_summary(phases)
     info = {"date": time.strftime("%Y-%m-%d %H:%M"), "seconds": time.perf_counter() - t0, "hardware": hardware(),
             "fingerprints": fingerprints, "phases": phases, "embeddings": embeddings, "left_out": left_out}
     text = render(budget, out, tables, figs, missing, failures, info)

@@ -115,10 +115,11 @@ def pick_episode(episodes: list[dict[str, Any]]) -> dict[str, Any]:
     return max(episodes, key=score)
 
 
-def episode_figures(folder: Path, recorded: dict[str, Any], data: Path) -> list[Path]:
-    """Figure 6 (PNG and GIF) for one recorded episode, and the per-phase summary of all recorded episodes."""
+def episode_figures(folder: Path, recorded: dict[str, Any], phases: dict[str, Any], data: Path) -> list[Path]:
+    """Figure 6 (PNG and GIF) for one recorded episode, and the chart of the per-phase summary ``phases`` of all
+    recorded episodes (:func:`mtnav.viz.activations.phase_summary`)."""
     from mtnav.offline.reader import OfflineDataset
-    from mtnav.viz.activations import phase_summary, save_summary_png
+    from mtnav.viz.activations import save_summary_png
     from mtnav.viz.episode import RecordedEpisode, scene_map
     from mtnav.viz.trajectory import save_episode_png
     from mtnav.viz.video import save_episode_video
@@ -128,6 +129,5 @@ def episode_figures(folder: Path, recorded: dict[str, Any], data: Path) -> list[
     scene = scene_map(OfflineDataset(data).open_scene(ep.scene, with_features=False))
     written = [save_episode_png(folder / "figure6_trajectory.png", ep, scene),
                save_episode_video(folder / "figure6_episode.gif", ep, scene, fps=4.0)]
-    table = phase_summary(recorded["episodes"], where="recorded evaluation")
-    written.append(save_summary_png(folder / "thinking_phases.png", table))
+    written.append(save_summary_png(folder / "thinking_phases.png", phases))
     return written
