@@ -95,9 +95,26 @@ def test_arrays_are_copies_and_bad_config_is_named():
     m = AgentMemory(1)
     m.reset(None, one([0, 0, 0, 0]), one(NO_BOX), [0.9])
     snap = m.arrays(0)
-    assert snap["tomg"].shape == (27, 9) and snap["history"].shape == (100, 4) and snap["obstacles"].shape == (32, 2)
+    # the history keeps every state of the longest (200-step) episode and its start
+    assert snap["tomg"].shape == (27, 9) and snap["history"].shape == (201, 4) and snap["obstacles"].shape == (32, 2)
     assert snap["tomg_count"].shape == () and int(snap["tomg_count"]) == 1
     m.observe(None, one([0, 0, 0, 0]), one(NO_BOX), [0.9], [False])
     assert int(snap["tomg_count"]) == 1 and not snap["tomg"][1].any()
     with pytest.raises(ValueError, match="MemoryConfig.history_capacity"):
-        MemoryConfig(history_capacity=0)
+        MemoryConfig(history_capacity=-1)
+
+
+def test_history_is_sized_to_the_longest_episode_and_keeps_every_step():
+    from mtnav.env.config import TaskConfig
+
+    assert TaskConfig().memory.history_capacity == 201  # 200-step living-room episodes plus the start
+    assert TaskConfig(max_steps_eval_living_room=300).memory.history_capacity == 301
+    assert TaskConfig(memory=MemoryConfig(history_capacity=100)).memory.history_capacity == 100  # the earlier FIFO
+    full, fifo = AgentMemory(1, TaskConfig().memory), AgentMemory(1, MemoryConfig(history_capacity=100))
+    for m in (full, fifo):
+        m.reset(None, one([0, 0, 0, 0]), one(NO_BOX), [0.0])
+    for t in range(1, 201):
+        for m in (full, fifo):
+            m.observe(None, one([0.25 * t, 0, 0, 0]), one(NO_BOX), [0.0], [False])
+    assert int(full.history_count[0]) == 201 and full.history[0, 0, 0] == 0.0  # the start is still there
+    assert int(fifo.history_count[0]) == 100 and fifo.history[0, 0, 0] == pytest.approx(0.25 * 101)

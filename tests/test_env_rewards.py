@@ -14,33 +14,40 @@ CFG = RewardConfig()
 def test_base_reward_cases():
     assert base_reward(CFG, ROTATE_LEFT, False, False) == pytest.approx(-0.01)
     assert base_reward(CFG, MOVE_AHEAD, False, False) == pytest.approx(0.0)  # −0.01 + 0.01
-    assert base_reward(CFG, MOVE_AHEAD, True, False) == pytest.approx(-0.01)  # no bonus for bumping
+    assert base_reward(CFG, MOVE_AHEAD, True, False) == pytest.approx(0.0)  # the paper: "outputs MoveAhead"
     assert base_reward(CFG, DONE, False, True) == pytest.approx(5.0)  # replaces the step penalty
     assert base_reward(CFG, DONE, False, False) == pytest.approx(-0.01)
-    bump_paid = RewardConfig(move_ahead_on_collision=True)
-    assert base_reward(bump_paid, MOVE_AHEAD, True, False) == pytest.approx(0.0)
+    bump_unpaid = RewardConfig(move_ahead_on_collision=False)  # the earlier rule: no bonus for bumping
+    assert base_reward(bump_unpaid, MOVE_AHEAD, True, False) == pytest.approx(-0.01)
 
 
 def test_meta_ability_terms_cases():
-    # detected, already located, distance 4 → 3 nodes: search and navigation paid
-    assert meta_ability_terms(CFG, False, False, True, True, 4, 3) == pytest.approx((0.01, 0.01, 0.0, 0.0))
+    # args: hit, revisit, detected, visible, located, dist_before, dist_after
+    # detected and visible, already located, distance 4 → 3 nodes: search and navigation paid
+    assert meta_ability_terms(CFG, False, False, True, True, True, 4, 3) == pytest.approx((0.01, 0.01, 0.0, 0.0))
+    # a false positive (detected, not visible) pays no R_s; the earlier rule paid it
+    assert meta_ability_terms(CFG, False, False, True, False, True, 4, 3) == pytest.approx((0.0, 0.01, 0.0, 0.0))
+    detected_rule = RewardConfig(search_reward="detected")
+    assert meta_ability_terms(detected_rule, False, False, True, False, False, 4, 3)[0] == pytest.approx(0.01)
+    # visible but not detected: not identified
+    assert meta_ability_terms(CFG, False, False, False, True, True, 4, 4)[0] == 0
     # not yet located: getting closer pays nothing
-    assert meta_ability_terms(CFG, False, False, False, False, 4, 3) == pytest.approx((0, 0, 0, 0))
+    assert meta_ability_terms(CFG, False, False, False, False, False, 4, 3) == pytest.approx((0, 0, 0, 0))
     # located, moving away or into an unreachable state pays nothing
-    assert meta_ability_terms(CFG, False, False, False, True, 3, 4)[1] == 0
-    assert meta_ability_terms(CFG, False, False, False, True, 3, -1)[1] == 0
+    assert meta_ability_terms(CFG, False, False, False, False, True, 3, 4)[1] == 0
+    assert meta_ability_terms(CFG, False, False, False, False, True, 3, -1)[1] == 0
     # a revisit and a collision
-    assert meta_ability_terms(CFG, False, True, False, False, 3, 3) == pytest.approx((0, 0, -0.01, 0))
-    assert meta_ability_terms(CFG, True, False, False, False, 3, 3) == pytest.approx((0, 0, 0, -0.01))
+    assert meta_ability_terms(CFG, False, True, False, False, False, 3, 3) == pytest.approx((0, 0, -0.01, 0))
+    assert meta_ability_terms(CFG, True, False, False, False, False, 3, 3) == pytest.approx((0, 0, 0, -0.01))
 
 
 def test_total_with_and_without_schedule():
-    args = dict(action=MOVE_AHEAD, collided=True, success=False, revisit=False, detected=True, located=True,
-                dist_before=3, dist_after=3)
-    # R_B = −0.01 (collided MoveAhead) ; R_MA = +0.01 (search) − 0.01 (obstacle) = 0
-    assert total_reward(CFG, True, **args) == pytest.approx(-0.01)
-    assert total_reward(CFG, False, **args) == pytest.approx(-0.01)
-    args.update(collided=False, dist_after=2)
+    args = dict(action=MOVE_AHEAD, hit=True, success=False, revisit=False, detected=True, visible=True,
+                located=True, dist_before=3, dist_after=3)
+    # R_B = 0 (MoveAhead output, bonus paid) ; R_MA = +0.01 (search) − 0.01 (obstacle) = 0
+    assert total_reward(CFG, True, **args) == pytest.approx(0.0)
+    assert total_reward(CFG, False, **args) == pytest.approx(0.0)
+    args.update(hit=False, dist_after=2)
     # R_B = 0 ; R_MA = search + navigation = 0.02
     assert total_reward(CFG, True, **args) == pytest.approx(0.02)
     assert total_reward(CFG, False, **args) == pytest.approx(0.0)
@@ -49,8 +56,9 @@ def test_total_with_and_without_schedule():
 def test_array_inputs_match_scalar_inputs():
     rng = np.random.default_rng(1)
     n = 200
-    a = dict(action=rng.integers(0, 6, n), collided=rng.random(n) < 0.3, success=rng.random(n) < 0.1,
-             revisit=rng.random(n) < 0.3, detected=rng.random(n) < 0.5, located=rng.random(n) < 0.5,
+    a = dict(action=rng.integers(0, 6, n), hit=rng.random(n) < 0.3, success=rng.random(n) < 0.1,
+             revisit=rng.random(n) < 0.3, detected=rng.random(n) < 0.5, visible=rng.random(n) < 0.5,
+             located=rng.random(n) < 0.5,
              dist_before=rng.integers(-1, 8, n), dist_after=rng.integers(-1, 8, n))
     meta = rng.random(n) < 0.5
     batch = total_reward(CFG, meta, **a)

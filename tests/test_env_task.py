@@ -49,20 +49,32 @@ def test_check_env_passes():
 def test_scripted_walk_with_meta_ability_reward():
     _, steps = run(make(), SCRIPT)
     rewards = [s[1] for s in steps]
-    # R_B:  -.01 (bump: no MoveAhead bonus), -.01, -.01, -.01, -.01, 0 (move), 0 (move), +5 (success)
-    # R_MA: R_o -.01 | 0 | R_e -.01 | R_e -.01 | R_s +.01 (not yet located: no R_n) | R_s + R_n | R_s + R_n | R_s
-    assert rewards == pytest.approx([-0.02, -0.01, -0.02, -0.02, 0.0, 0.02, 0.02, 5.01])
+    # R_B:  0 (MoveAhead output, bonus paid although it bumps), -.01, -.01, -.01, -.01, 0 (move), 0 (move), +5
+    # R_MA: R_o -.01 | 0 | R_e -.01 | R_e -.01 | 0 (Bowl detected but not visible from there: not "correctly
+    # identified"; not yet located: no R_n) | R_n (still not visible) | R_s + R_n (visible now) | R_s
+    assert rewards == pytest.approx([-0.01, -0.01, -0.02, -0.02, -0.01, 0.01, 0.02, 5.01])
     assert [s[2] for s in steps] == [False] * 7 + [True]
     m = steps[-1][4]["episode_metrics"]
     assert m["success"] == 1.0 and m["best_length"] == 5 and m["ep_length"] == 8
     assert m["spl"] == pytest.approx(5 / 8)
     assert m["first_seen"] == 5 and m["nav_best_length"] == 3 and m["nsnpl"] == 1.0
-    assert m["cp"] == pytest.approx(1 / 8) and m["rep"] == pytest.approx(2 / 8)
+    assert m["cp"] == pytest.approx(1 / 8)
+    # 5 distinct states in 8 actions: appendix REP 3/8; two moves back into visited states: REP_path 2/8
+    assert m["rep"] == pytest.approx(3 / 8) and m["rep_path"] == pytest.approx(2 / 8)
     assert m["reward"] == pytest.approx(sum(rewards))
 
 
+def test_earlier_reward_rules_restore_earlier_rewards():
+    """move_ahead_on_collision=False and search_reward=detected give this project's earlier rewards exactly."""
+    old = RewardConfig(move_ahead_on_collision=False, search_reward="detected")
+    _, steps = run(make(rewards=old), SCRIPT)
+    assert [s[1] for s in steps] == pytest.approx([-0.02, -0.01, -0.02, -0.02, 0.0, 0.02, 0.02, 5.01])
+    with pytest.raises(ValueError, match="search_reward"):
+        RewardConfig(search_reward="always")
+
+
 @pytest.mark.parametrize("term, expected", [
-    ("search", [0, 0, 0, 0, 0.01, 0.01, 0.01, 0.01]),
+    ("search", [0, 0, 0, 0, 0, 0, 0.01, 0.01]),
     ("navigation", [0, 0, 0, 0, 0, 0.01, 0.01, 0]),
     ("exploration", [0, 0, -0.01, -0.01, 0, 0, 0, 0]),
     ("obstacle", [-0.01, 0, 0, 0, 0, 0, 0, 0]),
@@ -70,7 +82,7 @@ def test_scripted_walk_with_meta_ability_reward():
 def test_each_meta_ability_term_alone(term, expected):
     zero = dict(search=0.0, navigation=0.0, exploration=0.0, obstacle=0.0)
     only = RewardConfig(**{**zero, term: RewardConfig().__getattribute__(term)})
-    base = [-0.01, -0.01, -0.01, -0.01, -0.01, 0.0, 0.0, 5.0]
+    base = [0.0, -0.01, -0.01, -0.01, -0.01, 0.0, 0.0, 5.0]
     _, steps = run(make(rewards=only), SCRIPT)
     assert [s[1] for s in steps] == pytest.approx([b + e for b, e in zip(base, expected)])
 
@@ -80,13 +92,13 @@ def test_schedule_turns_meta_ability_reward_off():
     _, first = run(env, SCRIPT)
     _, second = run(env, SCRIPT)
     assert first[-1][1] == pytest.approx(5.01)
-    assert [s[1] for s in second] == pytest.approx([-0.01, -0.01, -0.01, -0.01, -0.01, 0.0, 0.0, 5.0])
+    assert [s[1] for s in second] == pytest.approx([0.0, -0.01, -0.01, -0.01, -0.01, 0.0, 0.0, 5.0])
     assert env.training_episodes == 2
     env.reset(options={"training_episode": 0, "scene": "FloorPlan1", "start": START, "target": "Bowl"})
-    assert env.step(M)[1] == pytest.approx(-0.02)  # a trainer's global count turns it back on
+    assert env.step(M)[1] == pytest.approx(-0.01)  # a trainer's global count turns R_o back on
     evaluating = make(mode="eval", rewards=RewardConfig(meta_ability_episodes=None))
     _, steps = run(evaluating, SCRIPT)
-    assert steps[0][1] == pytest.approx(-0.01)  # never R_MA when evaluating
+    assert steps[0][1] == pytest.approx(0.0)  # never R_MA when evaluating
 
 
 def test_failed_done_and_collision_keep_state():
@@ -96,7 +108,21 @@ def test_failed_done_and_collision_keep_state():
     assert [s[4]["state"] for s in steps] == [START] * 3
     obs, reward, terminated, truncated, info = steps[-1]
     assert terminated and not truncated and not info["success"] and reward == pytest.approx(-0.01)
-    assert info["episode_metrics"]["cp"] == pytest.approx(2 / 3)
+    assert info["episode_metrics"]["cp"] == pytest.approx(1 / 3)  # the bump counts, the failed LookUp does not
+    assert info["episode_metrics"]["failed_actions"] == 2
+
+
+def test_collision_rule_any_counts_failed_look_up_for_cp_and_obstacle_reward():
+    obstacle_only = RewardConfig(search=0.0, navigation=0.0, exploration=0.0, meta_ability_episodes=None)
+    for rule, cp, r_lookup in (("move_ahead", 1 / 3, -0.01), ("any", 2 / 3, -0.02)):
+        scenes = {"FloorPlan1": toy_scene("FloorPlan1")}
+        env = ObjectNavEnv(scenes, config=TaskConfig(collisions=rule, rewards=obstacle_only))
+        _, steps = run(env, [M, LOOK_UP, D])
+        assert steps[0][1] == pytest.approx(0.0 - 0.01)  # bump: bonus paid, R_o under both rules
+        assert steps[1][1] == pytest.approx(r_lookup)  # the failed LookUp is R_o only under "any"
+        assert steps[-1][4]["episode_metrics"]["cp"] == pytest.approx(cp)
+    with pytest.raises(ValueError, match="collisions"):
+        TaskConfig(collisions="walls")
     with pytest.raises(RuntimeError, match="after the episode ended"):
         env.step(R)
 

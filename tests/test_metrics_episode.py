@@ -7,7 +7,7 @@ import math
 
 import pytest
 
-from mtnav.constants import DONE, LOOK_DOWN, MOVE_AHEAD, ROTATE_LEFT, ROTATE_RIGHT
+from mtnav.constants import DONE, LOOK_DOWN, LOOK_UP, MOVE_AHEAD, ROTATE_LEFT, ROTATE_RIGHT
 from mtnav.env.aggregate import aggregate, breakdown, summarize
 from mtnav.env.metrics import NEVER, EpisodeRecord, episode_metrics
 
@@ -38,7 +38,7 @@ def test_shortest_path_episode_scores_perfectly():
     m = episode_metrics(rec(**A))
     assert m["success"] == 1.0 and m["spl"] == 1.0
     assert m["ssr"] == 1.0 and m["nsnpl"] == 1.0  # L_nav = 3 - 1 = 2 = L*nav
-    assert m["rep"] == 0.0 and m["cp"] == 0.0
+    assert m["rep"] == 0.0 and m["rep_path"] == 0.0 and m["cp"] == 0.0  # L = 3 actions, RS = 3 states
     assert m["ep_length"] == 3 and m["nav_length"] == 2
 
 
@@ -48,17 +48,37 @@ def test_collision_and_revisit_are_counted_apart():
     assert m["nsnpl"] == 1.0  # seen at index 4, one action (Done) left, L*nav = 1
     # path nodes = start + RotateLeft + RotateRight + MoveAhead = 4; distinct {5, 6, 7} = 3 → one revisit
     assert m["revisits"] == 1 and m["distinct_states"] == 3
-    assert m["rep"] == pytest.approx(1 / 5)
-    assert m["cp"] == pytest.approx(1 / 5)  # the failed MoveAhead is a collision, not a repetition
-    assert m["collisions"] == 1
+    # appendix: (L - RS) / L = (5 - 3) / 5, the collision and the return both count; moves only: one revisit
+    assert m["rep"] == pytest.approx(2 / 5)
+    assert m["rep_path"] == pytest.approx(1 / 5)
+    assert m["cp"] == pytest.approx(1 / 5)  # the failed MoveAhead is a collision with an obstacle
+    assert m["collisions"] == 1 and m["failed_actions"] == 1
 
 
 def test_episode_that_never_sees_target():
     m = episode_metrics(rec(**C))
     assert m["success"] == 0.0 and m["spl"] == 0.0 and m["ssr"] == 0.0
     assert math.isnan(m["nsnpl"]) and m["nav_length"] == -1 and m["nav_best_length"] == -1
-    assert m["rep"] == pytest.approx(1 / 8)  # 9 path nodes, 8 distinct states
+    assert m["rep"] == 0.0  # L = 8 actions, RS = 8 distinct states
+    assert m["rep_path"] == pytest.approx(1 / 8)  # 9 path nodes, 8 distinct states
     assert m["cp"] == 0.0
+
+
+# E: LookUp at the top horizon fails (state unchanged), then a MoveAhead into a wall, then a LookDown and Done.
+E = dict(actions=[LOOK_UP, M, LOOK_DOWN, D], states=[3, 3, 3, 4, 4], collided=[1, 1, 0, 0], success=False,
+         best_length=4, episode_id="E")
+
+
+def test_cp_counts_failed_moves_only_by_default():
+    m = episode_metrics(rec(**E))
+    assert m["collisions"] == 1 and m["cp"] == pytest.approx(1 / 4)  # the MoveAhead, not the LookUp
+    assert m["failed_actions"] == 2
+    old = episode_metrics(rec(**E), collisions="any")  # this project's earlier rule
+    assert old["collisions"] == 2 and old["cp"] == pytest.approx(2 / 4)
+    # appendix REP: L = 4, RS = {3, 4} = 2 -> 2 / 4; moves only: path 3 -> 4, no revisit
+    assert m["rep"] == pytest.approx(2 / 4) and m["rep_path"] == 0.0
+    with pytest.raises(ValueError, match="collisions must be"):
+        episode_metrics(rec(**E), collisions="walls")
 
 
 def test_failed_episode_after_seeing_scores_zero_nsnpl():
@@ -81,7 +101,8 @@ def test_aggregate_all_and_long_subset():
     assert s["spl"] == pytest.approx((1 + 0.4 + 0 + 0) / 4)
     assert s["ssr"] == pytest.approx(0.75)
     assert s["nsnpl"] == pytest.approx((1 + 1 + 0) / 3) and s["nav_count"] == 3  # C never saw: not averaged
-    assert s["rep"] == pytest.approx((0 + 0.2 + 0.125 + 0) / 4)
+    assert s["rep"] == pytest.approx((0 + 0.4 + 0 + 0) / 4)
+    assert s["rep_path"] == pytest.approx((0 + 0.2 + 0.125 + 0) / 4)
     assert s["cp"] == pytest.approx(0.2 / 4)
     assert s["ep_length"] == pytest.approx((3 + 5 + 8 + 3) / 4)
     # best lengths 3, 2, 6, 5 → C and D are the L ≥ 5 subset
@@ -89,7 +110,8 @@ def test_aggregate_all_and_long_subset():
     assert s["GreaterThan/5/success"] == 0.0
     assert s["GreaterThan/5/ssr"] == 0.5
     assert s["GreaterThan/5/nsnpl"] == 0.0 and s["GreaterThan/5/nav_count"] == 1
-    assert s["GreaterThan/5/rep"] == pytest.approx(0.125 / 2)
+    assert s["GreaterThan/5/rep"] == 0.0
+    assert s["GreaterThan/5/rep_path"] == pytest.approx(0.125 / 2)
 
 
 def test_empty_group_gives_none_not_zero():

@@ -62,7 +62,8 @@ def test_paper_preset_matches_the_paper_and_the_defaults() -> None:
     assert cfg == ModelConfig()
     assert (cfg.intuition_channels, cfg.fusion_channels, cfg.lstm_hidden, cfg.lstm_layers) == (64, 64, 512, 2)
     assert cfg.thinkings == PAPER_THINKINGS and cfg.mtc and cfg.rma == "early" and cfg.dropout == 0.3
-    assert cfg.done_logit_scale == 0.0  # the peers' trick is off unless asked for
+    assert cfg.done_logit_scale == 0.58 and not cfg.intuition_target  # the release's target signal
+    assert cfg.egocentric_frame == "translation"  # eq. 3
 
 
 def test_small_is_the_same_model_at_small_sizes() -> None:

@@ -109,9 +109,10 @@ def test_mtc_off_passes_thinking_outputs_unchanged() -> None:
     assert torch.equal(outputs["intuition"], model.encoders["intuition"](o))
 
 
-def test_done_logit_scaling_is_an_option() -> None:
-    scaled = small_model(extra=["done_logit_scale=0.58"]).eval()
-    plain = small_model().eval()
+def test_done_logit_scaling_is_the_default_and_zero_turns_it_off() -> None:
+    scaled = small_model().eval()  # the release's 0.58 by default
+    assert scaled.cfg.done_logit_scale == 0.58
+    plain = small_model(extra=["done_logit_scale=0"]).eval()
     plain.load_state_dict(scaled.state_dict())
     o = observation(plain, 3)
     o["objects"][:, :, 260] = 0.0
@@ -119,7 +120,47 @@ def test_done_logit_scaling_is_an_option() -> None:
     a = scaled(o, scaled.initial_state(3))[0]
     b = plain(o, plain.initial_state(3))[0]
     assert torch.allclose(a[:, :DONE], b[:, :DONE])
-    assert torch.allclose(a[:, DONE], b[:, DONE] * 0.58 * torch.tensor([0.0, 0.5, 1.0]))
+    # Done logit x (1 + 0.58 x confidence): unchanged where the target is not detected
+    assert torch.allclose(a[:, DONE], b[:, DONE] * (1 + 0.58 * torch.tensor([0.0, 0.5, 1.0])))
+
+
+def _baseline_outputs(extra: list[str]) -> tuple[torch.Tensor, torch.Tensor]:
+    """The Baseline's logits for one observation asked for two different targets, all else equal."""
+    model = small_model("baseline", extra=extra).eval()
+    with torch.no_grad():  # a Done logit far from 0, so that the scaling shows
+        model.actor.bias[DONE] = 2.0
+    o = observation(model, 1)
+    o["objects"][:, :, 260] = 0.0
+    o["objects"][0, 4, 260] = 0.9  # only a Chair is detected
+    out = []
+    for target in (4, 9):  # Chair, then GarbageCan
+        o["target"] = torch.tensor([target])
+        o["objects"][:, :, 261] = 0.0
+        o["objects"][0, target, 261] = 1.0
+        out.append(model(o, model.initial_state(1))[0])
+    return out[0], out[1]
+
+
+def test_the_baseline_reads_its_target() -> None:
+    chair, can = _baseline_outputs([])  # the default: the release's Done scaling
+    assert chair[0, DONE] > can[0, DONE] + 1.0  # 2 x 1.522 vs 2 x 1
+    assert torch.allclose(chair[:, :DONE], can[:, :DONE])
+    chair, can = _baseline_outputs(["intuition_target=true", "done_logit_scale=0"])  # the family's tiled target
+    assert not torch.allclose(chair[:, :DONE], can[:, :DONE])
+    chair, can = _baseline_outputs(["done_logit_scale=0"])  # the earlier Baseline: blind to its target
+    assert torch.equal(chair, can)
+
+
+def test_intuition_target_is_the_convolution_of_the_concatenated_map() -> None:
+    model = small_model("baseline", extra=["intuition_target=true"]).eval()
+    enc = model.encoders["intuition"]
+    o = observation(model, 2)
+    code = torch.nn.functional.one_hot(o["target"].long(), 22).float()
+    stacked = torch.cat((o["image"], code[:, :, None, None].expand(-1, -1, 7, 7)), dim=1)  # (B, 534, 7, 7)
+    weight = torch.cat((enc.conv.weight, enc.target.weight), dim=1)
+    expected = torch.relu(torch.nn.functional.conv2d(stacked, weight[:, :, None, None], enc.conv.bias))
+    assert torch.allclose(enc(o), expected, atol=1e-5)
+    assert "target" in model.required_inputs
 
 
 def test_a_missing_observation_key_is_named() -> None:

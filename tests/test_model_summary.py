@@ -28,6 +28,19 @@ def test_cli_model_summary(capsys) -> None:
     assert last["thinkings"] == ["intuition", "search"] and last["mtc"] is False and last["rma"] == "off"
 
 
+def test_summary_names_the_inputs_and_the_whole_config(capsys) -> None:
+    from mtnav.models.presets import preset_config
+
+    assert main(["model", "summary", "baseline", "size=small"]) == 0
+    last = json.loads(capsys.readouterr().out.strip().splitlines()[-1])
+    assert last["inputs"] == {"image": "intuition", "objects": "done_logit_scale"}  # the target's confidence
+    assert last["config"] == preset_config("baseline", ["size=small"]).to_dict()
+    assert main(["model", "summary", "baseline", "size=small", "intuition_target=true", "done_logit_scale=0"]) == 0
+    last = json.loads(capsys.readouterr().out.strip().splitlines()[-1])
+    assert last["inputs"] == {"image": "intuition", "target": "intuition"}
+    assert last["config"]["intuition_target"] is True
+
+
 @pytest.mark.parametrize(
     ("args", "message"),
     [

@@ -84,10 +84,13 @@ def test_egocentric_tomg_row() -> None:
 
 def test_polar_history_row() -> None:
     history = torch.tensor([[[1.0, 1.0, 0.0, 0.0]]])
-    got = polar_history(history, pose(0.0, 0.0, 90.0, 0.0))[0, 0]
+    got = polar_history(history, pose(0.0, 0.0, 90.0, 0.0), "heading")[0, 0]
     # facing +x, the cell (1, 1) is 1 ahead and 1 to the left; Δrot = -90 deg
     expected = [R2, -1 / R2, 1 / R2, -1.0, 0.0, 0.0, 1.0]
     assert got.tolist() == pytest.approx(expected, abs=1e-6)
+    # the paper's frame (the default): world axes, the cell is at bearing 45 deg from +z whatever the heading
+    got = polar_history(history, pose(0.0, 0.0, 90.0, 0.0))[0, 0]
+    assert got.tolist() == pytest.approx([R2, 1 / R2, 1 / R2, -1.0, 0.0, 0.0, 1.0], abs=1e-6)
 
 
 def test_valid_mask_clamps_to_capacity() -> None:

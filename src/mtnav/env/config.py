@@ -5,10 +5,12 @@ from __future__ import annotations
 from dataclasses import asdict, dataclass, field, fields, replace
 from typing import Any
 
+from mtnav.constants import MOVE_AHEAD
 from mtnav.env.memory import MemoryConfig
 from mtnav.env.rewards import RewardConfig
 
 MODES = ("train", "eval")
+COLLISIONS = ("move_ahead", "any")
 
 
 @dataclass(frozen=True)
@@ -19,6 +21,14 @@ class TaskConfig:
     and NSNPL) at a state where its best detection's confidence exceeds it, as MT's own code starts that phase when
     its TOMG gets a node; a state from which the target is visible within 1.5 m counts as seen too, so every
     successful episode has seen its target.
+
+    ``collisions``: which failed actions are collisions with an obstacle, for CP and R_o. ``move_ahead`` (the
+    paper: "collisions with obstacles") counts a MoveAhead that is not an edge of the graph; ``any`` also counts a
+    LookUp at the top or a LookDown at the bottom horizon (about a sixth of a random agent's actions). Either way a
+    failed action leaves the state unchanged.
+
+    ``memory.history_capacity`` 0 (the default) sizes the exploration memory to the longest episode plus its start,
+    so every visited state is kept, as the paper's exploration thinking does.
     """
 
     mode: str = "train"
@@ -26,15 +36,20 @@ class TaskConfig:
     max_steps_eval: int = 100
     max_steps_eval_living_room: int = 200
     seen_threshold: float = 0.4
+    collisions: str = "move_ahead"
     rewards: RewardConfig = field(default_factory=RewardConfig)
     memory: MemoryConfig = field(default_factory=MemoryConfig)
 
     def __post_init__(self) -> None:
         if self.mode not in MODES:
             raise ValueError(f"TaskConfig.mode must be one of {MODES}, got {self.mode!r}")
+        if self.collisions not in COLLISIONS:
+            raise ValueError(f"TaskConfig.collisions must be one of {COLLISIONS}, got {self.collisions!r}")
         for name in ("max_steps_train", "max_steps_eval", "max_steps_eval_living_room"):
             if int(getattr(self, name)) < 1:
                 raise ValueError(f"TaskConfig.{name} must be >= 1, got {getattr(self, name)}")
+        if self.memory.history_capacity == 0:  # every state of the longest episode, its start included
+            object.__setattr__(self, "memory", replace(self.memory, history_capacity=self.longest_episode + 1))
 
     def max_steps(self, room_type: str) -> int:
         """The step limit of an episode in a room of this type, in the current mode."""
@@ -45,6 +60,10 @@ class TaskConfig:
     @property
     def longest_episode(self) -> int:
         return max(self.max_steps_train, self.max_steps_eval, self.max_steps_eval_living_room)
+
+    def obstacle_hits(self, action, failed):
+        """Which failed actions are collisions with an obstacle (scalars or arrays), per ``collisions``."""
+        return failed if self.collisions == "any" else failed & (action == MOVE_AHEAD)
 
     def with_mode(self, mode: str) -> "TaskConfig":
         return replace(self, mode=mode)

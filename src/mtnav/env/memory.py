@@ -19,6 +19,7 @@ import numpy as np
 
 from mtnav.constants import GRID_SIZE, ROTATION_STEP
 
+DEFAULT_HISTORY_CAPACITY = 201  # the field's longest episode (200 steps, living rooms) plus its start
 TOMG_WIDTH = 9
 POSE_WIDTH = 4
 CELL_WIDTH = 2
@@ -30,17 +31,31 @@ _AHEAD = GRID_SIZE * np.array([[0, 1], [1, 1], [1, 0], [1, -1], [0, -1], [-1, -1
 
 @dataclass(frozen=True)
 class MemoryConfig:
-    """Capacities and the TOMG threshold; the defaults are the paper's (27 TOMG nodes, confidence > 0.4)."""
+    """Capacities and the TOMG threshold; the defaults are the paper's (27 TOMG nodes, confidence > 0.4).
+
+    ``history_capacity`` 0 means "every step of the longest episode": the task config resolves it (201 for the
+    field's 200-step living-room episodes), as the paper's exploration memory keeps every visited node; standing
+    alone (without a task config) it is :data:`DEFAULT_HISTORY_CAPACITY`. A positive value is a FIFO of that size
+    (100 was this project's earlier default).
+    """
 
     tomg_capacity: int = 27
     tomg_threshold: float = 0.4
-    history_capacity: int = 100
+    history_capacity: int = 0
     obstacle_capacity: int = 32
 
     def __post_init__(self) -> None:
-        for name in ("tomg_capacity", "history_capacity", "obstacle_capacity"):
+        for name in ("tomg_capacity", "obstacle_capacity"):
             if int(getattr(self, name)) < 1:
                 raise ValueError(f"MemoryConfig.{name} must be >= 1, got {getattr(self, name)}")
+        if int(self.history_capacity) < 0:
+            raise ValueError(f"MemoryConfig.history_capacity must be >= 1, or 0 for the longest episode, got "
+                             f"{self.history_capacity}")
+
+    @property
+    def history_rows(self) -> int:
+        """The exploration memory's rows: ``history_capacity``, or the default when it is left to the task (0)."""
+        return self.history_capacity or DEFAULT_HISTORY_CAPACITY
 
 
 def cell_ahead(pose: np.ndarray) -> np.ndarray:
@@ -76,7 +91,7 @@ class AgentMemory:
         self.num_envs = num_envs
         self.tomg = np.zeros((num_envs, cfg.tomg_capacity, TOMG_WIDTH), np.float32)
         self.tomg_count = np.zeros(num_envs, np.int64)
-        self.history = np.zeros((num_envs, cfg.history_capacity, POSE_WIDTH), np.float32)
+        self.history = np.zeros((num_envs, cfg.history_rows, POSE_WIDTH), np.float32)
         self.history_count = np.zeros(num_envs, np.int64)
         self.obstacles = np.zeros((num_envs, cfg.obstacle_capacity, CELL_WIDTH), np.float32)
         self.obstacle_count = np.zeros(num_envs, np.int64)

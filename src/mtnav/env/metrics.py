@@ -15,11 +15,16 @@ Conventions (the paper's appendix "Meta-Ability Metrics", with the field's count
   an episode that never sees the target, which the aggregate leaves out of the mean (the paper divides by F_Nav,
   the episodes that see it). Undefined values are NaN / −1 rather than None so every episode's dict has the same
   types (Gymnasium stacks infos into typed arrays); the results JSON writes them as null.
-- REP = (P − RS) / L: RS the distinct states of the episode, P the nodes of the path it walked (the start plus
-  one per action that changed the state). A collision or a Done does not *reach* a state, so it is never a
-  repetition: those are CP's business. (Counting them would make REP ≥ CP, which the paper's own tables
-  contradict: its baseline has REP 5.28 % and CP 12.74 %.) An oracle scores REP 0.
-- CP = OA / L, OA the number of actions that collided (a move not in the graph: the state stays).
+- REP, two definitions, both reported. ``rep`` is the appendix's formula, (L − RS) / L, RS the distinct states of
+  the episode (the start included): every action that does not reach a new state counts, a collision and the
+  final Done too, so an oracle scores (L − L) / L = 0 only because its Done stands in for the start. ``rep_path``
+  = (P − RS) / L, P the nodes of the path walked (the start plus one per action that changed the state): only a
+  move *into* an already visited state counts, collisions being CP's business. The paper's own tables agree
+  better with ``rep_path`` (its baseline has REP 5.28 % and CP 12.74 %, where the appendix formula gives
+  REP ≥ CP − 1/L); the tables show ``rep`` as the paper defines it.
+- CP = OA / L, OA the collisions with an obstacle: by default the failed MoveAheads (``collisions="move_ahead"``,
+  the paper's "collisions with obstacles"); ``collisions="any"`` counts every failed action, a LookUp at the top
+  or LookDown at the bottom horizon included (this project's earlier definition).
 """
 
 from __future__ import annotations
@@ -29,7 +34,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from mtnav.constants import DONE, NUM_ACTIONS
+from mtnav.constants import DONE, MOVE_AHEAD, NUM_ACTIONS
 
 NEVER = -1  # first_seen / nav_best_length of an episode that never sees its target
 
@@ -139,20 +144,38 @@ def revisits(rec: EpisodeRecord, distinct: int | None = None) -> int:
 
 
 def rep(rec: EpisodeRecord) -> float:
-    """Repeated exploration probability, (P − RS) / L."""
+    """Repeated exploration probability as the appendix writes it, (L − RS) / L."""
+    return (rec.length - distinct_states(rec)) / rec.length
+
+
+def rep_path(rec: EpisodeRecord) -> float:
+    """Repeated exploration probability over moves only, (P − RS) / L."""
     return revisits(rec) / rec.length
 
 
-def cp(rec: EpisodeRecord) -> float:
+def obstacle_collisions(rec: EpisodeRecord, collisions: str = "move_ahead") -> int:
+    """OA: failed MoveAheads (``move_ahead``) or every failed action (``any``)."""
+    if collisions == "any":
+        return int(np.count_nonzero(rec.collided))
+    if collisions != "move_ahead":
+        raise ValueError(f"collisions must be 'move_ahead' or 'any', got {collisions!r}")
+    return int(np.count_nonzero(rec.collided & (rec.actions == MOVE_AHEAD)))
+
+
+def cp(rec: EpisodeRecord, collisions: str = "move_ahead") -> float:
     """Collision probability, OA / L."""
-    return int(np.count_nonzero(rec.collided)) / rec.length
+    return obstacle_collisions(rec, collisions) / rec.length
 
 
-def episode_metrics(rec: EpisodeRecord) -> dict:
-    """Every per-episode figure, under the field's names (``success``, ``spl``, ``ep_length``, ``reward``) and ours."""
+def episode_metrics(rec: EpisodeRecord, collisions: str = "move_ahead") -> dict:
+    """Every per-episode figure, under the field's names (``success``, ``spl``, ``ep_length``, ``reward``) and ours.
+
+    ``collisions``: the task's rule for what CP counts (see the module doc).
+    """
     seen = rec.first_seen != NEVER
     distinct = distinct_states(rec)
     repeats = revisits(rec, distinct)
+    hits = obstacle_collisions(rec, collisions)
     return {
         "episode_id": rec.episode_id,
         "scene": rec.scene,
@@ -165,13 +188,15 @@ def episode_metrics(rec: EpisodeRecord) -> dict:
         "episode_time": float(rec.wall_time),
         "ssr": float(seen),
         "nsnpl": nsnpl(rec),
-        "rep": repeats / rec.length,
-        "cp": cp(rec),
+        "rep": (rec.length - distinct) / rec.length,
+        "rep_path": repeats / rec.length,
+        "cp": hits / rec.length,
         "best_length": rec.best_length,
         "first_seen": rec.first_seen,
         "nav_length": rec.length - rec.first_seen if seen else NEVER,
         "nav_best_length": rec.nav_best_length if seen else NEVER,
-        "collisions": int(np.count_nonzero(rec.collided)),
+        "collisions": hits,
+        "failed_actions": int(np.count_nonzero(rec.collided)),
         "revisits": repeats,
         "distinct_states": distinct,
         **rec.extra,

@@ -42,8 +42,8 @@ def observation_space(memory: MemoryConfig, embedding_dim: int | None = None) ->
         "last_action_success": spaces.Box(0.0, 1.0, shape=(1,), dtype=np.float32),
         "tomg": _pose_box(memory.tomg_capacity, leading=TOMG_WIDTH - 4),
         "tomg_count": spaces.Discrete(memory.tomg_capacity + 1),
-        "history": _pose_box(memory.history_capacity),
-        "history_count": spaces.Discrete(memory.history_capacity + 1),
+        "history": _pose_box(memory.history_rows),
+        "history_count": spaces.Discrete(memory.history_rows + 1),
         "obstacles": _box((memory.obstacle_capacity, CELL_WIDTH)),
         "obstacle_count": spaces.Discrete(memory.obstacle_capacity + 1),
     }

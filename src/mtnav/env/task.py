@@ -157,6 +157,7 @@ class ObjectNavEnv(gym.Env):
                 ns = s
             success = False
         revisit = moved and ns in self._visited
+        hit = self.config.obstacle_hits(a, collided)
         self._visited.add(ns)
         obs, box, conf, pose = self._observe(ns, not collided)
         self.memory.observe_one(0, pose, box, conf, collided and a == MOVE_AHEAD)
@@ -167,8 +168,8 @@ class ObjectNavEnv(gym.Env):
         if not located and (detected or self._vis_col[ns]):
             self._first_seen = t
         dist = self._dist_row
-        reward = float(total_reward(self.config.rewards, self._meta, a, collided, success, revisit, detected,
-                                    located, int(dist[s]), int(dist[ns])))
+        reward = float(total_reward(self.config.rewards, self._meta, a, hit, success, revisit, detected,
+                                    bool(self._vis_col[ns]), located, int(dist[s]), int(dist[ns])))
         self._reward_sum += reward
         self._actions.append(a)
         self._states.append(ns)
@@ -179,7 +180,7 @@ class ObjectNavEnv(gym.Env):
         info = self._info(collided, success)
         if terminated or truncated:
             self._done = True
-            info["episode_metrics"] = episode_metrics(self.record(success))
+            info["episode_metrics"] = episode_metrics(self.record(success), self.config.collisions)
         return obs, reward, terminated, truncated, info
 
     # ---------------------------------------------------------------- pieces

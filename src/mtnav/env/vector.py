@@ -40,7 +40,7 @@ from mtnav.env.spaces import BOX_COLS, CONF_COL, OBJECTS_SHAPE, TARGET_COL, acti
 from mtnav.offline.store import RESNET_SHAPE
 from mtnav.env.task import optimal_moves
 
-EPISODE_FLOAT_KEYS = ("success", "spl", "ssr", "nsnpl", "rep", "cp", "reward", "episode_time")
+EPISODE_FLOAT_KEYS = ("success", "spl", "ssr", "nsnpl", "rep", "rep_path", "cp", "reward", "episode_time")
 
 
 class VectorObjectNavEnv(VectorEnv):
@@ -210,13 +210,16 @@ class VectorObjectNavEnv(VectorEnv):
         image, objects = self._expand(ns, act)
         conf = objects[rows, self.target, CONF_COL]
         detected = conf > self.config.seen_threshold
-        seen = detected | self.bank.class_visible[ns, self.target]
+        visible = self.bank.class_visible[ns, self.target]
+        seen = detected | visible
         located = self.first_seen != NEVER
         newly = act & ~located & seen
         self.first_seen[newly] = self.t[newly]
         d0 = self.bank.dist[self.target, s].astype(np.int64)
         d1 = self.bank.dist[self.target, ns].astype(np.int64)
-        reward = total_reward(self.config.rewards, self.meta, a, collided, success, revisit, detected, located, d0, d1)
+        hit = self.config.obstacle_hits(a, collided)
+        reward = total_reward(self.config.rewards, self.meta, a, hit, success, revisit, detected, visible, located,
+                              d0, d1)
         reward = np.where(act, reward, 0.0).astype(np.float64)
         self.reward_sum += reward
         pose = self.bank.poses[ns] - self.origin
@@ -322,7 +325,7 @@ class VectorObjectNavEnv(VectorEnv):
             ep.setdefault(k, np.full(n, np.nan))
         metrics = np.full(n, None, dtype=object)
         for i in rows.tolist():
-            m = episode_metrics(self.record(i, bool(success[i])))
+            m = episode_metrics(self.record(i, bool(success[i])), self.config.collisions)
             metrics[i] = m
             ep["r"][i], ep["l"][i], ep["t"][i] = m["reward"], m["ep_length"], m["episode_time"]
             for k in EPISODE_FLOAT_KEYS:

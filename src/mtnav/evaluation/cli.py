@@ -5,7 +5,7 @@ from __future__ import annotations
 import argparse
 
 from mtnav.evaluation.results import format_table
-from mtnav.evaluation.runner import DEFAULT_NUM_ENVS, evaluate
+from mtnav.evaluation.runner import DEFAULT_NUM_ENVS, EVAL_TASK_OPTIONS, evaluate
 from mtnav.offline.episodes import EPISODE_SPLITS
 
 
@@ -25,14 +25,32 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--record", action="store_true",
                    help="keep every step (states, actions, detections, per-thinking activations) in the results, "
                         "for `mtnav viz summary`")
+    p.add_argument("--task", action="append", default=[], metavar="KEY=VALUE",
+                   help="evaluation task option, repeatable: collisions=move_ahead|any (what CP counts), "
+                        "history_capacity=N (exploration memory; default: the checkpoint's, else the longest "
+                        "episode), move_ahead_on_collision=BOOL, search_reward=correct|detected")
     p.set_defaults(func=run)
+
+
+def parse_task_options(items: list[str]) -> dict:
+    """``["collisions=any", "history_capacity=100"]`` -> typed options; errors name the option."""
+    from mtnav.options import typed_value
+
+    out = {}
+    for item in items:
+        key, sep, value = item.partition("=")
+        if not sep or key not in EVAL_TASK_OPTIONS:
+            raise ValueError(f"--task {item!r}: want KEY=VALUE with KEY one of {', '.join(EVAL_TASK_OPTIONS)}")
+        out[key] = typed_value(EVAL_TASK_OPTIONS[key], value, f"--task {key}", ValueError)
+    return out
 
 
 def run(args: argparse.Namespace) -> int:
     if args.num_envs < 1:
         raise ValueError(f"--num-envs must be >= 1, got {args.num_envs}")
     results = evaluate(args.data, agent=args.agent, split=args.split, episodes=args.episodes, out=args.out,
-                       seed=args.seed, num_envs=args.num_envs, record=args.record)
+                       seed=args.seed, num_envs=args.num_envs, record=args.record,
+                       task=parse_task_options(args.task))
     print(f"{results['agent']} on {results['split']}: {results['evaluated']} episodes "
           f"in {results['wall_time_s']:.1f} s")
     print(format_table(results))

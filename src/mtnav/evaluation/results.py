@@ -1,7 +1,7 @@
 """The results JSON of an evaluation and its printed table.
 
 Rates in the JSON are fractions in [0, 1] under the field's names (``success``, ``spl``,
-``GreaterThan/5/success``, …) and ours (``ssr``, ``nsnpl``, ``rep``, ``cp``); the table shows them ×100 as the
+``GreaterThan/5/success``, …) and ours (``ssr``, ``nsnpl``, ``rep``, ``rep_path``, ``cp``); the table shows them ×100 as the
 paper does. An undefined figure (NaN: no episode to average) is written as ``null``, never as a number.
 """
 
@@ -20,7 +20,8 @@ from mtnav.fileio import atomic_write_text
 RESULTS_FORMAT = "mtnav-eval"
 RESULTS_VERSION = 1
 TABLE_COLUMNS: tuple[tuple[str, str], ...] = (
-    ("SR", "success"), ("SPL", "spl"), ("SSR", "ssr"), ("NSNPL", "nsnpl"), ("REP", "rep"), ("CP", "cp"),
+    ("SR", "success"), ("SPL", "spl"), ("SSR", "ssr"), ("NSNPL", "nsnpl"), ("REP", "rep"), ("REP_path", "rep_path"),
+    ("CP", "cp"),
 )
 
 

@@ -27,6 +27,7 @@ from mtnav.constants import DONE, TARGET_CLASSES
 from mtnav.env.aggregate import aggregate
 from mtnav.env.config import TaskConfig
 from mtnav.env.episodes import EpisodeSpec, spec_from_episode
+from mtnav.env.memory import MemoryConfig
 from mtnav.env.rewards import RewardConfig
 from mtnav.env.scenes import SceneProvider
 from mtnav.env.spaces import CONF_COL
@@ -197,14 +198,49 @@ def select_episodes(specs: list[EpisodeSpec], episode_ids: list[str], split: str
     return [by_id[e] for e in episode_ids]
 
 
+EVAL_TASK_OPTIONS: dict[str, type] = {"collisions": str, "history_capacity": int, "move_ahead_on_collision": bool,
+                                      "search_reward": str}
+
+
+def eval_task_config(agent: str, options: dict[str, Any] | None = None) -> TaskConfig:
+    """The evaluation task: the paper's rules, R_B only, with ``options`` (``EVAL_TASK_OPTIONS``) applied.
+
+    The exploration memory's size is part of the agent: a checkpoint trained with a ``history_capacity`` is
+    evaluated with the same one unless ``options`` says otherwise (the metric rules never come from a checkpoint,
+    so that every model of a comparison is scored alike).
+    """
+    options = dict(options or {})
+    unknown = sorted(set(options) - set(EVAL_TASK_OPTIONS))
+    if unknown:
+        raise ValueError(f"unknown evaluation task option(s) {', '.join(unknown)}: choose from "
+                         f"{', '.join(EVAL_TASK_OPTIONS)}")
+    capacity = options.pop("history_capacity", None)
+    if capacity is None:
+        capacity = _trained_history_capacity(agent)
+    rewards = RewardConfig(meta_ability_episodes=0, **{k: options.pop(k) for k in list(options) if k != "collisions"})
+    return TaskConfig(mode="eval", rewards=rewards, memory=MemoryConfig(history_capacity=capacity), **options)
+
+
+def _trained_history_capacity(agent: str) -> int:
+    """The ``history_capacity`` a checkpoint was trained with (0, the default, for anything else)."""
+    if agent in ("random", "oracle") or not Path(agent).is_file():
+        return 0
+    from mtnav.evaluation.checkpoints import read_payload
+
+    train = (read_payload(Path(agent)).get("extra") or {}).get("train_config") or {}
+    value = train.get("history_capacity", 0)
+    return value if isinstance(value, int) and value >= 0 else 0
+
+
 def evaluate(data: str | Path, agent: str = "random", split: str = "val", episodes: int | None = None,
              out: str | Path | None = None, seed: int = 0, num_envs: int = DEFAULT_NUM_ENVS,
              config: TaskConfig | None = None, record: bool = False,
-             episode_ids: list[str] | None = None) -> dict:
+             episode_ids: list[str] | None = None, task: dict[str, Any] | None = None) -> dict:
     """Evaluate ``agent`` (``random``, ``oracle`` or a checkpoint path) on a split; write ``out`` if given.
 
     ``record``: store each episode's per-step data (``"steps"``, see :class:`StepRecorder`); ``episode_ids``:
-    run only these episodes of the split (ids ``room/index``, e.g. ``kitchen/3``).
+    run only these episodes of the split (ids ``room/index``, e.g. ``kitchen/3``); ``task``: evaluation task
+    options (:func:`eval_task_config`), or ``config`` the whole task.
     """
     t0 = time.perf_counter()
     dataset = OfflineDataset(data)
@@ -212,7 +248,7 @@ def evaluate(data: str | Path, agent: str = "random", split: str = "val", episod
     specs, account = load_eval_episodes(dataset, scenes, split, episodes)
     if episode_ids is not None:
         specs = select_episodes(specs, list(episode_ids), split)
-    cfg = config or TaskConfig(mode="eval", rewards=RewardConfig(meta_ability_episodes=0))
+    cfg = config or eval_task_config(str(agent), task)
     if cfg.mode != "eval":
         raise ValueError("evaluation needs TaskConfig(mode='eval')")
     env = VectorObjectNavEnv(scenes, min(num_envs, len(specs)), config=cfg, episodes=specs)

@@ -55,8 +55,10 @@ class ModelConfig:
     critic_hidden: int = 64
     dropout: float = 0.3
     # behaviour
-    egocentric_frame: str = "heading"  # heading | translation (see mtnav.thinking.geometry)
-    done_logit_scale: float = 0.0  # >0: peers' trick, Done logit x scale x target confidence (0.58 there); off
+    egocentric_frame: str = "translation"  # translation (the paper's eq. 3) | heading (also rotated; see geometry)
+    # How a model with few thinkings learns what it looks for (the Baseline reads only the image otherwise):
+    done_logit_scale: float = 0.58  # Done logit x (1 + scale x target confidence), as the authors' release; 0: off
+    intuition_target: bool = False  # the target code tiled over the 7x7 map beside the image (SAVN/HOZ/DOA)
     # MT-ZS
     zero_shot: bool = False
     zs_split: str = "18/4"

@@ -11,10 +11,11 @@ from __future__ import annotations
 import torch
 
 from mtnav.constants import GRID_SIZE, HORIZONS, NUM_CLASSES, ROTATIONS
+from mtnav.env.memory import DEFAULT_HISTORY_CAPACITY
 from mtnav.thinking.search import CONFIDENCE_COLUMN, INDICATOR_COLUMN, OBJECT_DIM
 
 TOMG_CAPACITY = 27
-HISTORY_CAPACITY = 100
+HISTORY_CAPACITY = DEFAULT_HISTORY_CAPACITY
 OBSTACLE_CAPACITY = 32
 
 

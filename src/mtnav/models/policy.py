@@ -128,11 +128,14 @@ class ThinkingPolicy(nn.Module):
         return logits, value, hidden, extras
 
     def _scale_done(self, logits: torch.Tensor, objects: torch.Tensor) -> torch.Tensor:
-        """The peers' trick (not in the paper): Done logit x scale x the target's detection confidence."""
+        """The authors' release (not in the paper): Done logit x (1 + scale x the target's detection confidence).
+
+        It is the only place where the release's intuition-only Baseline learns which object it is after; it
+        applies to every model of a comparison alike.
+        """
         confidence = (objects[..., CONFIDENCE_COLUMN] * objects[..., INDICATOR_COLUMN]).amax(-1)
-        factor = torch.ones_like(logits)
-        factor[:, DONE] = self.cfg.done_logit_scale * confidence
-        return logits * factor
+        factor = 1.0 + self.cfg.done_logit_scale * confidence.to(logits.dtype)
+        return torch.cat((logits[:, :DONE], logits[:, DONE:] * factor[:, None]), dim=-1)
 
 
 def build_policy(cfg: ModelConfig, class_embeddings: torch.Tensor | None = None) -> nn.Module:

@@ -1,7 +1,8 @@
 """``mtnav model summary``: what a preset builds — its thinkings, the parameters of each part, one forward pass.
 
 The printed table is for people; the last line is one JSON object for scripts, with at least ``parameters`` (the
-total) and ``thinkings`` (their names, in model order).
+total), ``thinkings`` (their names, in model order), ``inputs`` (every observation key the model reads, with the
+part that reads it first) and ``config`` (the full model config), so anyone can see what a model is given.
 """
 
 from __future__ import annotations
@@ -80,7 +81,9 @@ def model_summary(preset: str, overrides: Iterable[str] | Mapping[str, Any] = ()
             if part.startswith("thinking/"):
                 extra = f"   {tuple(shapes[name])}  {get_thinking(name).summary}"
             lines.append(f"{part:<28}{n:>12,}{extra}")
+    inputs = {key: who for key, (_, who) in getattr(model, "required_inputs", {}).items()}
     lines.append(f"{'total':<28}{total:>12,}")
+    lines.append("reads: " + (", ".join(f"{k} ({who})" for k, who in inputs.items()) or "nothing (random actions)"))
     lines.append(f"forward (batch 1): logits {tuple(logits.shape)}, value {tuple(value.shape)}, {forward_ms:.1f} ms")
     figures = {
         "preset": preset,
@@ -97,6 +100,8 @@ def model_summary(preset: str, overrides: Iterable[str] | Mapping[str, Any] = ()
         "lstm_input": model.lstm.cells[0].input_size if isinstance(model, ThinkingPolicy) else 0,
         "logits_shape": list(logits.shape),
         "forward_ms": round(forward_ms, 3),
+        "inputs": inputs,
+        "config": cfg.to_dict(),
     }
     if echo:
         print("\n".join(lines))

@@ -26,7 +26,7 @@ HISTORY_FIELDS = 4
 POLAR_POSE_FIELDS = 7
 
 
-def polar_history(history: torch.Tensor, pose: torch.Tensor, frame: str = "heading") -> torch.Tensor:
+def polar_history(history: torch.Tensor, pose: torch.Tensor, frame: str = "translation") -> torch.Tensor:
     """``(B, D_e, 4)`` poses -> ``(B, D_e, 7)``: r, sin φ, cos φ, sin/cos Δrotation, sin/cos Δhorizon."""
     positions = polar(egocentric_xz(history[..., :2], pose, frame))
     return torch.cat((positions, relative_angles(history[..., 2:4], pose)), dim=-1)

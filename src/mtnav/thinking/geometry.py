@@ -6,11 +6,12 @@ rotation of 0 deg faces +z, 90 deg faces +x.
 
 Frames (``egocentric_frame`` in the model config):
 
-- ``"heading"`` (default): translate to the current position *and* rotate into the current heading, so that
-  ``z`` is metres ahead and ``x`` metres to the right. The paper writes only the translation; without the
-  rotation, "the target is to the right" means something different at each heading and the polar angle of the
-  exploration thinking could not tell the agent which way to turn. At heading 0 the two frames coincide.
-- ``"translation"``: the paper's equation literally, ``(x_i, z_i) - (x_c, z_c)`` in world axes.
+- ``"translation"`` (default): the paper's equation 3 literally, ``(x_i, z_i) - (x_c, z_c)`` in world axes; the
+  heading enters only through sin/cos of Δrotation.
+- ``"heading"``: translate to the current position *and* rotate into the current heading, so that ``z`` is
+  metres ahead and ``x`` metres to the right (this project's earlier default): "the target is to the right" then
+  means the same at every heading, and the polar bearing of the exploration thinking says which way to turn. At
+  heading 0 the two frames coincide.
 
 Memories are fixed-capacity arrays with a count (valid rows ``[0:count]``); padded rows never change a result:
 they are zeroed before use and excluded from every mean or softmax.
@@ -36,7 +37,7 @@ def zero_padding(rows: torch.Tensor, mask: torch.Tensor) -> torch.Tensor:
     return torch.where(mask[..., None], rows, torch.zeros((), dtype=rows.dtype, device=rows.device))
 
 
-def egocentric_xz(points: torch.Tensor, pose: torch.Tensor, frame: str = "heading") -> torch.Tensor:
+def egocentric_xz(points: torch.Tensor, pose: torch.Tensor, frame: str = "translation") -> torch.Tensor:
     """Positions ``(B, N, 2)`` (x, z) relative to ``pose`` ``(B, 4)``; see the module doc for the frames."""
     d = points - pose[:, None, :2]
     if frame == "translation":

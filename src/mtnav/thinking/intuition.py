@@ -4,6 +4,11 @@ A learnable pointwise (1x1) convolution from the frozen ResNet-18 layer-4 map (5
 ``intuition_channels`` (64 in the paper's family), then ReLU and dropout (the paper adds dropout after the
 intuition, search and navigation thinkings). It has no meta-ability reward and no metric of its own: the
 paper's baseline is this thinking alone, trained on the base reward.
+
+With ``intuition_target=true`` the target code (one-hot, or the MT-ZS embedding) is tiled over the 7x7 map and
+concatenated to the image channels before the convolution, as SAVN, HOZ and DOA feed their baselines the target
+word embedding. It is computed as ``W_img x + W_tgt e`` (the 1x1 convolution of the concatenation, without
+materialising the tiled map).
 """
 
 from __future__ import annotations
@@ -14,6 +19,7 @@ import torch
 from torch import nn
 
 from mtnav.thinking.base import InputSpec, Thinking, ThinkingEncoder, register_thinking
+from mtnav.thinking.targets import target_code, target_code_size, target_input
 
 if TYPE_CHECKING:
     from mtnav.models.config import ModelConfig
@@ -44,13 +50,19 @@ class PointwiseConv(nn.Module):
 
 
 class IntuitionEncoder(ThinkingEncoder):
-    def __init__(self, channels: int, dropout: float) -> None:
+    def __init__(self, channels: int, dropout: float, cfg: ModelConfig | None = None) -> None:
         super().__init__(channels)
         self.conv = PointwiseConv(IMAGE_CHANNELS, channels)
+        self.cfg = cfg if cfg is not None and cfg.intuition_target else None
+        # the target columns of the 1x1 convolution over [image; tiled target]
+        self.target = nn.Linear(target_code_size(cfg), channels, bias=False) if self.cfg is not None else None
         self.dropout = nn.Dropout(dropout)
 
     def forward(self, obs: dict[str, torch.Tensor]) -> torch.Tensor:
-        return self.dropout(torch.relu(self.conv(obs["image"])))
+        x = self.conv(obs["image"])
+        if self.target is not None:
+            x = x + self.target(target_code(obs, self.cfg)).to(x.dtype)[:, :, None, None]
+        return self.dropout(torch.relu(x))
 
 
 @register_thinking
@@ -61,7 +73,8 @@ class Intuition(Thinking):
     summary = "1x1 conv + ReLU on the ResNet-18 map"
 
     def inputs(self, cfg: ModelConfig) -> tuple[InputSpec, ...]:
-        return (InputSpec("image", (IMAGE_CHANNELS, 7, 7)),)
+        image = InputSpec("image", (IMAGE_CHANNELS, 7, 7))
+        return (image, target_input(cfg)) if cfg.intuition_target else (image,)
 
     def build_encoder(self, cfg: ModelConfig) -> ThinkingEncoder:
-        return IntuitionEncoder(cfg.intuition_channels, cfg.dropout)
+        return IntuitionEncoder(cfg.intuition_channels, cfg.dropout, cfg)

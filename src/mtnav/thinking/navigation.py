@@ -41,7 +41,7 @@ TCN_SCALES: tuple[tuple[int, int], ...] = ((1, 1), (3, 1), (3, 2))  # (kernel, d
 TCN_REACH = max(d * (k // 2) for k, d in TCN_SCALES)  # nodes a scale looks to either side
 
 
-def egocentric_tomg(tomg: torch.Tensor, pose: torch.Tensor, frame: str = "heading") -> torch.Tensor:
+def egocentric_tomg(tomg: torch.Tensor, pose: torch.Tensor, frame: str = "translation") -> torch.Tensor:
     """``(B, D_n, 9)`` TOMG -> ``(B, D_n, 11)``: box, confidence, relative x, z, sin/cos Δrot, sin/cos Δhor."""
     return torch.cat(
         (tomg[..., :5], egocentric_xz(tomg[..., 5:7], pose, frame), relative_angles(tomg[..., 7:9], pose)),

@@ -26,14 +26,13 @@ import torch
 import torch.multiprocessing as mp
 from torch import nn
 
-from mtnav.env.config import TaskConfig
 from mtnav.env.scenes import SceneProvider
 from mtnav.env.task import ObjectNavEnv
 from mtnav.models.checkpoint import CheckpointError
 from mtnav.models.policy import build_policy
 from mtnav.train.common import EpisodeStats, RunLogger, TrainingError, Validator, better, write_summary
 from mtnav.train.config import TrainConfig
-from mtnav.train.envs import SeenGoalsProvider, class_embeddings, observation_tensors, open_dataset, reward_config
+from mtnav.train.envs import SeenGoalsProvider, class_embeddings, observation_tensors, open_dataset, train_task
 from mtnav.train.losses import a2c_loss
 from mtnav.train.state import latest_checkpoint, load_train_state, save_best, save_train_state
 from mtnav.train.storage import gae
@@ -81,7 +80,7 @@ def _work(rank: int, cfg: TrainConfig, shared: nn.Module, adam_state: list, coun
     scenes = dataset.split_scenes("train")
     share = scenes[rank % len(scenes)::cfg.workers] if len(scenes) >= cfg.workers else scenes
     provider = SeenGoalsProvider(dataset, model_cfg.zs_split) if model_cfg.zero_shot else SceneProvider(dataset)
-    env = ObjectNavEnv(provider, config=TaskConfig(mode="train", rewards=reward_config(model_cfg)),
+    env = ObjectNavEnv(provider, config=train_task(cfg, model_cfg),
                        train_scenes=share, embeddings=class_embeddings(model_cfg))
     local = build_policy(model_cfg)
     local.train()

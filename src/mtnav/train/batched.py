@@ -65,7 +65,7 @@ class BatchedTrainer:
 
         self.dataset = open_dataset(cfg.data)
         self.scenes = train_scenes(self.dataset, self.rank, self.world)
-        self.env = make_train_env(self.dataset, self.model_cfg, cfg.num_envs, self.scenes)
+        self.env = make_train_env(self.dataset, cfg, self.model_cfg, cfg.num_envs, self.scenes)
         self.policy = build_policy(self.model_cfg).to(self.device)
         self.policy.train()
         self.net: nn.Module = self.policy

@@ -21,7 +21,6 @@ import numpy as np
 import torch
 from torch import nn
 
-from mtnav.env.config import TaskConfig
 from mtnav.env.rewards import RewardConfig
 from mtnav.env.scenes import SceneProvider
 from mtnav.env.vector import VectorObjectNavEnv
@@ -171,14 +170,23 @@ class RunLogger:
 
 
 class Validator:
-    """Greedy evaluation of a copy of the policy on the first ``val_episodes`` of each room's **val** list."""
+    """Greedy evaluation of a copy of the policy on the first ``val_episodes`` of each room's **val** list.
+
+    A zero-shot model is validated, and so its best checkpoint chosen, on the episodes whose goal is a *seen*
+    class only: the unseen classes are touched by the final evaluation alone (``account["unseen_left_out"]``
+    counts the episodes left out).
+    """
 
     def __init__(self, dataset: Any, cfg: TrainConfig, seed: int = 0) -> None:
         from mtnav.evaluation.runner import load_eval_episodes
 
         provider = SceneProvider(dataset)
         specs, self.account = load_eval_episodes(dataset, provider, "val", cfg.val_episodes)
-        task = TaskConfig(mode="eval", rewards=RewardConfig(meta_ability_episodes=0))
+        model = cfg.model_config()
+        if model.zero_shot:
+            specs, self.account["unseen_left_out"] = seen_class_episodes(specs, model.zs_split)
+        self.specs = specs
+        task = cfg.task_config("eval", RewardConfig(meta_ability_episodes=0))
         self.env = VectorObjectNavEnv(provider, min(cfg.val_envs, len(specs)), config=task, episodes=specs)
         self.seed = seed
 
@@ -191,6 +199,18 @@ class Validator:
         agent = PolicyAgent(clone, self.env.num_envs, greedy=True, seed=self.seed)
         episodes = run_episodes(self.env, agent, self.seed)
         return aggregate(episodes)["summary"]
+
+
+def seen_class_episodes(specs: list, split: str) -> tuple[list, int]:
+    """The episodes whose goal is a seen class of the zero-shot ``split``, and how many were left out."""
+    from mtnav.constants import CLASS_INDEX
+    from mtnav.models.zeroshot import seen_classes
+
+    seen = {CLASS_INDEX[c] for c in seen_classes(split)}
+    kept = [s for s in specs if s.target in seen]
+    if not kept:
+        raise ValueError(f"no validation episode has a seen class of the zero-shot split {split} as its goal")
+    return kept, len(specs) - len(kept)
 
 
 def better(new: dict[str, Any], best: dict[str, Any] | None) -> bool:

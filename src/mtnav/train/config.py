@@ -18,6 +18,9 @@ from dataclasses import dataclass, field, fields
 from pathlib import Path
 from typing import Any
 
+from mtnav.env.config import TaskConfig
+from mtnav.env.memory import MemoryConfig
+from mtnav.env.rewards import RewardConfig
 from mtnav.models.config import ConfigError, ModelConfig, parse_value
 from mtnav.options import typed_value
 from mtnav.models.presets import preset_config
@@ -44,6 +47,11 @@ class TrainConfig:
     data: str = DEFAULT_DATA
     total_steps: int = 0  # environment steps; 0 = no cap (then total_episodes must cap)
     total_episodes: int = 0  # training episodes; 0 = no cap
+    # the task (the paper's rules by default; each alternative is this project's earlier behaviour)
+    collisions: str = "move_ahead"  # what CP and R_o count: failed MoveAheads | any failed action
+    move_ahead_on_collision: bool = True  # the MoveAhead bonus also for a MoveAhead that bumps (paper: "outputs")
+    search_reward: str = "correct"  # R_s for a detection of a visible target | for any detection
+    history_capacity: int = 0  # exploration memory rows; 0 = every step of the longest episode
     # rollouts
     num_envs: int = 32  # batched: environments stepped together (per rank)
     rollout: int = 20  # batched: steps per environment per update
@@ -110,10 +118,22 @@ class TrainConfig:
         for name in ("entropy_coef", "value_coef"):
             if getattr(self, name) < 0:
                 raise TrainConfigError(f"training option {name!r} must be >= 0, got {getattr(self, name)}")
+        try:
+            self.task_config()
+        except ValueError as e:
+            raise TrainConfigError(f"training task option: {e}") from None
         if self.trainer == "ppo" and self.num_envs % self.ppo_minibatches:
             raise TrainConfigError(f"training option 'ppo_minibatches' ({self.ppo_minibatches}) must divide "
                                    f"'num_envs' ({self.num_envs}): minibatches hold whole environments")
         self.model_config()  # the model preset and its overrides must make a valid model
+
+    def task_config(self, mode: str = "train", rewards: RewardConfig | None = None) -> TaskConfig:
+        """The task this run trains (``mode="train"``) or validates on, with the run's task options."""
+        base = rewards or RewardConfig()
+        rewards = dataclasses.replace(base, move_ahead_on_collision=self.move_ahead_on_collision,
+                                      search_reward=self.search_reward)
+        return TaskConfig(mode=mode, collisions=self.collisions, rewards=rewards,
+                          memory=MemoryConfig(history_capacity=self.history_capacity))
 
     def model_config(self) -> ModelConfig:
         """The model this run trains: the preset with its overrides."""

@@ -22,6 +22,7 @@ import torch
 
 from mtnav.constants import CLASS_INDEX, NUM_CLASSES
 from mtnav.env.config import TaskConfig
+from mtnav.train.config import TrainConfig
 from mtnav.env.rewards import RewardConfig
 from mtnav.env.scenes import SceneProvider, TaskScene
 from mtnav.env.vector import VectorObjectNavEnv
@@ -78,11 +79,16 @@ def train_scenes(dataset: OfflineDataset, rank: int = 0, world: int = 1) -> list
     return share
 
 
-def make_train_env(dataset: OfflineDataset, model: ModelConfig, num_envs: int, scenes: Sequence[str]
-                   ) -> VectorObjectNavEnv:
+def train_task(train: TrainConfig, model: ModelConfig) -> TaskConfig:
+    """The training task: the run's task options, paying this model's reward."""
+    return train.task_config("train", reward_config(model))
+
+
+def make_train_env(dataset: OfflineDataset, train: TrainConfig, model: ModelConfig, num_envs: int,
+                   scenes: Sequence[str]) -> VectorObjectNavEnv:
     """A training vector env paying this model's reward."""
     provider = SeenGoalsProvider(dataset, model.zs_split) if model.zero_shot else SceneProvider(dataset)
-    cfg = TaskConfig(mode="train", rewards=reward_config(model))
+    cfg = train_task(train, model)
     return VectorObjectNavEnv(provider, num_envs, config=cfg, train_scenes=list(scenes),
                               embeddings=class_embeddings(model))
 

@@ -1,0 +1,41 @@
+"""Evaluation task options: the metric rules are the paper's unless asked, the memory size follows the agent."""
+
+from __future__ import annotations
+
+import pytest
+
+from mtnav.cli.main import main
+from mtnav.evaluation.runner import eval_task_config, evaluate
+from mtnav.train.config import train_config
+from mtnav.train.run import train
+
+
+def test_collision_rule_changes_cp_only(test_dataset):
+    paper = evaluate(test_dataset, "random", "val", episodes=3, num_envs=4)
+    old = evaluate(test_dataset, "random", "val", episodes=3, num_envs=4, task={"collisions": "any"})
+    pairs = list(zip(paper["episodes"], old["episodes"]))
+    assert all((a["ep_length"], a["distinct_states"]) == (b["ep_length"], b["distinct_states"])
+               for a, b in pairs)  # the same random walk
+    assert all(a["failed_actions"] == b["failed_actions"] == b["collisions"] >= a["collisions"] for a, b in pairs)
+    assert sum(b["collisions"] - a["collisions"] for a, b in pairs) > 0  # a random agent fails some LookUp/Down
+    assert paper["summary"]["success"] == old["summary"]["success"]
+    assert paper["summary"]["cp"] < old["summary"]["cp"]
+
+
+def test_history_capacity_follows_the_checkpoint_unless_given(test_dataset, tmp_path):
+    cfg = train_config("quick", [f"data={test_dataset}", "total_steps=80", "num_envs=4", "rollout=20",
+                                 "val_episodes=1", "val_envs=2", "progress=false", "threads=1",
+                                 "history_capacity=50"])
+    result = train(cfg, tmp_path / "run")
+    ckpt = result["checkpoint"]
+    assert eval_task_config(ckpt).memory.history_capacity == 50
+    assert eval_task_config(ckpt, {"history_capacity": 0}).memory.history_capacity == 201
+    assert eval_task_config("random").memory.history_capacity == 201
+    with pytest.raises(ValueError, match="unknown evaluation task option"):
+        eval_task_config("random", {"walls": 1})
+
+
+def test_cli_task_option_is_checked(test_dataset, capsys):
+    assert main(["eval", "--agent", "random", "--data", str(test_dataset), "--split", "val", "--episodes", "1",
+                 "--task", "colisions=any"]) != 0
+    assert "--task 'colisions=any': want KEY=VALUE" in capsys.readouterr().err
