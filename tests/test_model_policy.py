@@ -214,3 +214,24 @@ def test_input_tape_keeps_outputs_and_batches_the_same_gradient() -> None:
     scale = max(float(g.abs().max()) for g in plain_grads.values())  # equal up to summation order
     for name, grad in plain_grads.items():
         assert torch.allclose(grad, taped_grads[name], rtol=1e-4, atol=1e-6 * scale), name
+
+
+def test_critic_relu_and_tamsa_norm_options() -> None:
+    relu = small_model().eval()
+    linear = small_model(extra=["critic_relu=false"]).eval()
+    linear.load_state_dict(relu.state_dict())  # same parameters: the ReLU has none
+    o = observation(relu, 4)
+    h = relu.lstm(relu.fuse(relu.think(o)).view(1, 4, -1), relu.initial_state(4), torch.ones(1, 4))[0][0]
+    first = relu.critic[0](h)
+    assert torch.allclose(linear(o, linear.initial_state(4))[1], relu.critic[2](first).squeeze(-1), atol=1e-6)
+    assert torch.allclose(relu(o, relu.initial_state(4))[1], relu.critic[2](torch.relu(first)).squeeze(-1),
+                          atol=1e-6)
+    raw = small_model(extra=["tamsa_norm=none"]).eval().encoders["navigation"]
+    soft = small_model().eval().encoders["navigation"]
+    raw.load_state_dict(soft.state_dict())
+    nodes = torch.randn(2, 27, 11)
+    mask = torch.arange(27)[None, :] < torch.tensor([[5], [27]])
+    scores = soft.node_weights(nodes, mask).log()  # softmax weights: scores up to a per-row constant
+    w = raw.node_weights(nodes, mask)
+    assert (w[~mask] == 0).all() and not torch.allclose(w.sum(-1), torch.ones(2))
+    assert torch.allclose((w - scores)[mask].view(-1)[:5] - (w - scores)[0, 0], torch.zeros(5), atol=1e-5)

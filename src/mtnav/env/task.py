@@ -27,6 +27,7 @@ from mtnav.env.metrics import NEVER, EpisodeRecord, episode_metrics
 from mtnav.env.rewards import total_reward
 from mtnav.env.scenes import SceneProvider, TaskScene
 from mtnav.env.spaces import BOX_COLS, CONF_COL, OBJECTS_SHAPE, TARGET_COL, action_space, observation_space
+from mtnav.env.transition import transition
 
 RESET_OPTIONS = ("episode", "scene", "start", "target", "training_episode")
 _ONE = np.ones(1, np.float32)  # last_action_success values, copied into each observation
@@ -146,16 +147,9 @@ class ObjectNavEnv(gym.Env):
             raise RuntimeError("step() after the episode ended: call reset() first")
         a = action if type(action) is int and 0 <= action < NUM_ACTIONS else check_action(action)
         s = self._state
-        if a == DONE:
-            ns, collided, moved = s, False, False
-            success = bool(self._vis_col[s])
-        else:
-            ns = int(self._succ[s, a])
-            collided = ns < 0
-            moved = not collided
-            if collided:
-                ns = s
-            success = False
+        nxt, failed, done_ok = transition(self._succ, self._scene.class_visible, s, a, self._target)
+        ns, collided, success = int(nxt), bool(failed), bool(done_ok)
+        moved = a != DONE and not collided
         revisit = moved and ns in self._visited
         hit = self.config.obstacle_hits(a, collided)
         self._visited.add(ns)

@@ -27,7 +27,7 @@ from gymnasium.utils import seeding
 from gymnasium.vector import AutoresetMode, VectorEnv
 from gymnasium.vector.utils import batch_space
 
-from mtnav.constants import DONE, MOVE_AHEAD, NUM_ACTIONS, NUM_MOVES, TARGET_CLASSES
+from mtnav.constants import DONE, MOVE_AHEAD, NUM_ACTIONS, TARGET_CLASSES
 from mtnav.env.bank import SceneBank, empty_maps_like
 from mtnav.env.config import TaskConfig
 from mtnav.env.embeddings import embedding_table
@@ -37,6 +37,7 @@ from mtnav.env.metrics import NEVER, EpisodeRecord, episode_metrics
 from mtnav.env.rewards import total_reward
 from mtnav.env.scenes import SceneProvider
 from mtnav.env.spaces import BOX_COLS, CONF_COL, OBJECTS_SHAPE, TARGET_COL, action_space, observation_space
+from mtnav.env.transition import transition
 from mtnav.offline.store import RESNET_SHAPE
 from mtnav.env.task import optimal_moves
 
@@ -190,12 +191,12 @@ class VectorObjectNavEnv(VectorEnv):
         a = self._check_actions(actions)
         act = self.active.copy()
         s = self.state
+        ns, failed, done_ok = transition(self.bank.succ, self.bank.class_visible, s, a, self.target)
+        ns = np.where(act, ns, s)  # an inactive env stays put
         is_done = (a == DONE) & act
         moved = act & ~is_done
-        nxt = self.bank.succ[s, np.minimum(a, NUM_MOVES - 1)]
-        collided = moved & (nxt < 0)
-        ns = np.where(moved & ~collided, nxt, s)
-        success = is_done & self.bank.class_visible[ns, self.target]
+        collided = failed & act
+        success = done_ok & act
         local = ns - self.bank.offsets[self.scene]
         rows = np.arange(self.num_envs)
         revisit = moved & ~collided & (self._visited[rows, local] == self._uid)
@@ -356,6 +357,50 @@ class VectorObjectNavEnv(VectorEnv):
         if act.any():
             out[act] = optimal_moves(self.bank.succ, self.bank.dist, self.state[act], self.target[act])
         return out
+
+    # ---------------------------------------------------------------- checkpoints
+    _ARRAYS = ("state", "start", "target", "scene", "t", "max_steps", "first_seen", "reward_sum", "wall", "meta",
+               "active", "origin", "_uid", "_visited", "_actions", "_collided", "_states")
+    _MEMORY = ("tomg", "tomg_count", "history", "history_count", "obstacles", "obstacle_count")
+
+    def state_dict(self) -> dict[str, Any]:
+        """The episodes in flight as numpy arrays and plain values: with the same dataset and config,
+        :meth:`load_state_dict` continues them exactly (the generator included)."""
+        return {
+            "arrays": {k: getattr(self, k).copy() for k in self._ARRAYS},
+            "memory": {k: getattr(self.memory, k).copy() for k in self._MEMORY},
+            "episodes": [None if e is None else [e.scene, e.start, e.target, e.episode_id] for e in self._specs],
+            "counters": {"training_episodes": int(self.training_episodes), "next_uid": int(self._next_uid),
+                         "next_episode": int(self._next_episode), "started": bool(self._started)},
+            "rng": self.np_random.bit_generator.state,
+        }
+
+    def load_state_dict(self, state: dict[str, Any]) -> None:
+        """Restore :meth:`state_dict`'s episodes; an array of another shape (other ``num_envs``, dataset or memory
+        sizes) is an error naming it, and nothing is changed then."""
+        try:
+            arrays, memory = state["arrays"], state["memory"]
+            episodes, counters, rng = state["episodes"], state["counters"], state["rng"]
+        except (KeyError, TypeError):
+            raise ValueError("vector env state: want the keys arrays, memory, episodes, counters and rng") from None
+        staged = []
+        for owner, names, given in ((self, self._ARRAYS, arrays), (self.memory, self._MEMORY, memory)):
+            for k in names:
+                current, value = getattr(owner, k), np.asarray(given[k])
+                if value.shape != current.shape:
+                    raise ValueError(f"vector env state {k!r} has shape {value.shape}, this env has {current.shape} "
+                                     "(another num_envs, dataset or memory size?)")
+                staged.append((owner, k, value.astype(current.dtype, copy=True)))
+        if len(episodes) != self.num_envs:
+            raise ValueError(f"vector env state holds {len(episodes)} episodes, this env runs {self.num_envs}")
+        for owner, k, value in staged:
+            setattr(owner, k, value)
+        self._specs = [None if e is None else EpisodeSpec(e[0], int(e[1]), int(e[2]), e[3]) for e in episodes]
+        self.training_episodes = int(counters["training_episodes"])
+        self._next_uid, self._next_episode = int(counters["next_uid"]), int(counters["next_episode"])
+        self._started = bool(counters["started"])
+        self.np_random.bit_generator.state = rng
+        self._tick = time.perf_counter()
 
     def close_extras(self, **kwargs: Any) -> None:
         self._started = False

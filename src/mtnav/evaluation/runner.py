@@ -23,7 +23,7 @@ from typing import Any
 
 import numpy as np
 
-from mtnav.constants import DONE, TARGET_CLASSES
+from mtnav.constants import TARGET_CLASSES
 from mtnav.env.aggregate import aggregate
 from mtnav.env.config import TaskConfig
 from mtnav.env.episodes import EpisodeSpec, spec_from_episode
@@ -31,6 +31,7 @@ from mtnav.env.memory import MemoryConfig
 from mtnav.env.rewards import RewardConfig
 from mtnav.env.scenes import SceneProvider
 from mtnav.env.spaces import CONF_COL
+from mtnav.env.transition import transition
 from mtnav.env.vector import VectorObjectNavEnv
 from mtnav.evaluation.agents import AgentContext, make_agent
 from mtnav.evaluation.results import RESULTS_FORMAT, RESULTS_VERSION, write_results
@@ -128,15 +129,15 @@ class StepRecorder:
         return self.env.state.copy()
 
     def after_step(self, before: np.ndarray, active: np.ndarray, info: dict[str, Any]) -> None:
-        """Append each stepped row's new state; a row whose episode ended in this step keeps the derived one."""
+        """Append each stepped row's new state; a row whose episode ended in this step gets the state its last action
+        led to, replayed through the transition rule (the target only decides success, not the state)."""
         ended = info.get("_episode_records")
-        succ = self.env.bank.succ
+        bank = self.env.bank
         for i in np.flatnonzero(active).tolist():
             r = self._rows[i]
-            a, hit = r["actions"][-1], bool(info["collided"][i])
-            r["collided"].append(hit)
-            if ended is not None and ended[i]:
-                s = int(before[i]) if hit or a == DONE else int(succ[before[i], a])
+            r["collided"].append(bool(info["collided"][i]))
+            if ended is not None and ended[i]:  # autoreset moved the env on: replay the step's transition
+                s = int(transition(bank.succ, bank.class_visible, int(before[i]), r["actions"][-1], 0)[0])
             else:
                 s = int(self.env.state[i])
             r["keys"].append(self._key(s))

@@ -22,6 +22,7 @@ from mtnav.thinking.geometry import FRAMES
 
 AGENTS: tuple[str, ...] = ("thinking", "random")
 RMA_MODES: tuple[str, ...] = ("off", "early", "all")
+TAMSA_NORMS: tuple[str, ...] = ("softmax", "none")
 
 
 class ConfigError(ValueError):
@@ -59,6 +60,8 @@ class ModelConfig:
     # How a model with few thinkings learns what it looks for (the Baseline reads only the image otherwise):
     done_logit_scale: float = 0.58  # Done logit x (1 + scale x target confidence), as the authors' release; 0: off
     intuition_target: bool = False  # the target code tiled over the 7x7 map beside the image (SAVN/HOZ/DOA)
+    tamsa_norm: str = "softmax"  # H over the sightings: softmax over the valid nodes (ours) | none (the raw sum)
+    critic_relu: bool = True  # critic 512 -> 64 -> ReLU -> 1; false: the peers' two linear layers
     # MT-ZS
     zero_shot: bool = False
     zs_split: str = "18/4"
@@ -74,6 +77,7 @@ class ModelConfig:
         _choice("agent", self.agent, AGENTS)
         _choice("rma", self.rma, RMA_MODES)
         _choice("egocentric_frame", self.egocentric_frame, FRAMES)
+        _choice("tamsa_norm", self.tamsa_norm, TAMSA_NORMS)
         _choice("zs_split", self.zs_split, ZS_SPLIT_NAMES)
         for f in fields(self):
             value = getattr(self, f.name)

@@ -8,7 +8,7 @@ Per step (paper, "MTC" and "Policy Learning"):
    concatenated, layer-normalised over channels, and mapped by a 1x1 convolution ``W_G`` to
    ``fusion_channels`` (64); the 7x7x64 map is flattened cell-major to 3136;
 4. an LSTM (2 layers of 512), then the actor (512 -> 6 logits) and the critic (512 -> 64 -> ReLU -> 1; the
-   peers omit the ReLU, which makes their two layers one linear map).
+   peers omit the ReLU, which makes their two layers one linear map: ``critic_relu=false``).
 
 ``forward(obs, hidden, masks) -> (logits, value, hidden, extras)``. ``obs`` tensors have a leading axis of
 N = T * B (T time steps of B environments, time-major); ``hidden`` is ``(h, c)``, each ``(layers, B, hidden)``;
@@ -47,7 +47,8 @@ class ThinkingPolicy(nn.Module):
         self.lstm = StackedLSTM(GRID * GRID * cfg.fusion_channels, cfg.lstm_hidden, cfg.lstm_layers)
         self.actor = nn.Linear(cfg.lstm_hidden, NUM_ACTIONS)
         self.critic = nn.Sequential(
-            nn.Linear(cfg.lstm_hidden, cfg.critic_hidden), nn.ReLU(), nn.Linear(cfg.critic_hidden, 1)
+            nn.Linear(cfg.lstm_hidden, cfg.critic_hidden), nn.ReLU() if cfg.critic_relu else nn.Identity(),
+            nn.Linear(cfg.critic_hidden, 1),
         )
         nn.init.orthogonal_(self.actor.weight, gain=0.01)  # near-uniform initial policy
         nn.init.zeros_(self.actor.bias)

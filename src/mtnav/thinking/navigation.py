@@ -8,8 +8,9 @@ at each sighting with confidence > 0.4; FIFO, rows ``[0:tomg_count]`` valid) and
 2. ``H = sum_j TCN_j(NT~)``, ``H`` in R^{D_n x 1}: three temporal convolutions over the node sequence at
    different scales (kernel 1; kernel 3; kernel 3 dilated 2 — DAT's three scales), each Conv1d(11 -> c) + ReLU
    + Conv1d(c -> 1). The ReLU matters: a sum of linear convolutions would be a single convolution. The sum is
-   normalised by a softmax over the valid nodes (our choice; the paper leaves it open), so ``H`` is an
-   attention over sightings and the output's scale does not grow with the number of sightings.
+   normalised by a softmax over the valid nodes (``tamsa_norm=softmax``, our choice; the paper leaves it open),
+   so ``H`` is an attention over sightings and the output's scale does not grow with the number of sightings;
+   ``tamsa_norm=none`` keeps the raw sum (zero on padded nodes), the equation as written.
 3. ``F_NT``: FC(11 -> ``navigation_channels``) + ReLU; the aggregate is ``H^T F_NT(NT~)``.
 4. ``F_E(E)``: two FC layers on the target (one-hot, or its embedding in MT-ZS) ending in a sigmoid — the
    paper's "channel-wise activation vector which recalibrates channel-wise feature responses" is SE-Net's
@@ -82,9 +83,12 @@ class NavigationEncoder(ThinkingEncoder):
         self.dropout = nn.Dropout(cfg.dropout)
 
     def node_weights(self, nodes: torch.Tensor, mask: torch.Tensor) -> torch.Tensor:
-        """``H`` as an attention ``(B, D_n)`` over the valid sightings."""
+        """``H`` ``(B, D_n)``: an attention over the valid sightings, or their raw scores (``tamsa_norm``)."""
         padded = F.pad(nodes, (0, 0, TCN_REACH, TCN_REACH))
-        return masked_softmax(sum(scale(padded) for scale in self.scales), mask)
+        scores = sum(scale(padded) for scale in self.scales)
+        if self.cfg.tamsa_norm == "none":
+            return scores * mask.to(scores.dtype)
+        return masked_softmax(scores, mask)
 
     def forward(self, obs: dict[str, torch.Tensor]) -> torch.Tensor:
         tomg = obs["tomg"]

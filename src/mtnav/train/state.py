@@ -21,17 +21,11 @@ import numpy as np
 import torch
 from torch import nn
 
-from mtnav.env.episodes import EpisodeSpec
-from mtnav.env.memory import AgentMemory
 from mtnav.models.checkpoint import CheckpointError, read_checkpoint, save_checkpoint
 
 TRAIN_KIND = "mtnav-train-state"
 CKPT_RE = re.compile(r"^ckpt-(\d+)\.pt$")
 BEST = "best.pt"
-# Env attributes that are rebuilt from the dataset and config, never part of the snapshot.
-_ENV_STATIC = {"config", "provider", "bank", "train_scenes", "single_observation_space", "single_action_space",
-               "observation_space", "action_space", "_embeddings", "_episodes", "num_envs", "render_mode",
-               "metadata", "spec", "closed", "_np_random_seed"}
 
 
 # ------------------------------------------------------------------------------------------------------- RNG
@@ -63,52 +57,23 @@ def _np_legacy_state() -> tuple:
 
 
 # ------------------------------------------------------------------------------------------------ env state
-def _to_plain(name: str, value: Any) -> Any:
-    if isinstance(value, np.ndarray):
-        if value.dtype == object:
-            raise TypeError(f"env attribute {name!r} is an object array: the snapshot cannot store it")
-        return torch.from_numpy(value.copy())
-    if isinstance(value, (bool, int, float, str)) or value is None:
-        return value
-    if isinstance(value, (np.integer, np.floating, np.bool_)):
-        return value.item()
-    if isinstance(value, AgentMemory):
-        return {k: _to_plain(f"{name}.{k}", v) for k, v in vars(value).items() if k != "config"}
-    if isinstance(value, list) and all(v is None or isinstance(v, EpisodeSpec) for v in value):
-        return [None if v is None else [v.scene, v.start, v.target, v.episode_id] for v in value]
-    raise TypeError(f"env attribute {name!r} of type {type(value).__name__}: the snapshot cannot store it")
-
-
 def env_state(env: Any) -> dict[str, Any]:
-    """A vector env's dynamic state as tensors and plain values (its generator included)."""
-    out = {k: _to_plain(k, v) for k, v in vars(env).items() if k not in _ENV_STATIC and k != "_np_random"}
-    out["_np_random"] = env.np_random.bit_generator.state
-    return out
-
-
-def _restore(target: Any, name: str, value: Any) -> Any:
-    current = getattr(target, name, None)
-    if isinstance(current, np.ndarray):
-        arr = value.numpy()
-        if arr.shape != current.shape:
-            raise CheckpointError(f"env state {name!r} has shape {arr.shape}, the env has {current.shape} "
-                                  "(a different num_envs or dataset?)")
-        return arr.astype(current.dtype, copy=True)
-    if isinstance(current, AgentMemory):
-        for k, v in value.items():
-            setattr(current, k, _restore(current, k, v))
-        return current
-    if name == "_specs":
-        return [None if v is None else EpisodeSpec(v[0], int(v[1]), int(v[2]), v[3]) for v in value]
-    return value
+    """A vector env's :meth:`state_dict` with its arrays as tensors (a ``weights_only`` checkpoint holds them)."""
+    state = env.state_dict()
+    for part in ("arrays", "memory"):
+        state[part] = {k: torch.from_numpy(v) for k, v in state[part].items()}
+    return state
 
 
 def set_env_state(env: Any, state: dict[str, Any]) -> None:
-    for name, value in state.items():
-        if name == "_np_random":
-            env.np_random.bit_generator.state = value
-        else:
-            setattr(env, name, _restore(env, name, value))
+    """Restore :func:`env_state`; a state that does not fit the env is a :class:`CheckpointError`."""
+    try:
+        plain = dict(state)
+        for part in ("arrays", "memory"):
+            plain[part] = {k: v.numpy() if isinstance(v, torch.Tensor) else v for k, v in state[part].items()}
+        env.load_state_dict(plain)
+    except (KeyError, TypeError, ValueError) as e:
+        raise CheckpointError(f"the checkpoint's env state does not fit this env: {e}") from None
 
 
 # ------------------------------------------------------------------------------------------------ files
