@@ -15,6 +15,7 @@ import numpy as np  # noqa: E402
 
 from mtnav.report import paper  # noqa: E402
 from mtnav.report.tables import Cell, Table  # noqa: E402
+from mtnav.viz import curves as viz_curves  # noqa: E402
 from mtnav.viz.topdown import save_png  # noqa: E402
 
 OURS = {"doa": "#4C72B0", "mt": "#DD8452"}
@@ -74,35 +75,8 @@ def ablation_figure(path: Path, table: Table) -> Path:
 
 
 def learning_curves(path: Path, runs: dict[str, list[Path]]) -> Path | None:
-    """Validation SR against training steps for each experiment (mean over seeds of each val.jsonl)."""
-    fig, ax = plt.subplots(figsize=(6.4, 3.6), dpi=110)
-    drawn = 0
-    for exp, folders in sorted(runs.items()):
-        curves: dict[int, list[float]] = {}
-        for folder in folders:
-            log = folder / "metrics" / "val.jsonl"
-            if not log.is_file():
-                continue
-            for line in log.read_text().splitlines():
-                try:
-                    rec = json.loads(line)
-                except json.JSONDecodeError:
-                    continue
-                if isinstance(rec.get("success"), (int, float)):
-                    curves.setdefault(int(rec["step"]), []).append(100 * rec["success"])
-        if curves:
-            steps = sorted(curves)
-            ax.plot(steps, [np.mean(curves[s]) for s in steps], marker="o", ms=3, lw=1, label=exp)
-            drawn += 1
-    if not drawn:
-        plt.close(fig)
-        return None
-    ax.set_xlabel("training steps", fontsize=8)
-    ax.set_ylabel("val SR (%)", fontsize=8)
-    ax.set_title("Validation success during training (mean over seeds)", fontsize=9)
-    ax.legend(fontsize=6, ncol=3)
-    fig.tight_layout()
-    return save_png(fig, path)
+    """Validation SR against training steps for each experiment (mean over seeds, band: min-max)."""
+    return viz_curves.learning_curves(path, runs, title="Validation success during training")[0]
 
 
 def pick_episode(episodes: list[dict[str, Any]]) -> dict[str, Any]:

@@ -23,8 +23,9 @@ def register(sub: argparse._SubParsersAction) -> None:
                     "draw each thinking's activation above its path (PNG) and an animation (GIF). "
                     "mtnav viz summary RESULTS.json: which thinking leads in the search and navigate phases over "
                     "episodes recorded by evaluate(..., record=True) (table, JSON and bar chart).")
-    p.add_argument("what", nargs="+", metavar="CHECKPOINT | summary RESULTS.json",
-                   help="a model checkpoint, or the word 'summary' and a recorded results JSON")
+    p.add_argument("what", nargs="+", metavar="CHECKPOINT | summary RESULTS.json | curves LABEL=RUN[,RUN...]",
+                   help="a model checkpoint; or 'summary' and a recorded results JSON; or 'curves' and one "
+                        "LABEL=RUN_DIR[,RUN_DIR...] per setting (its seeds), for validation curves against steps")
     p.add_argument("--data", metavar="DIR", help="dataset folder (episode mode)")
     p.add_argument("--episode", metavar="ID", help="episode id as the eval runner names it, e.g. kitchen/3")
     p.add_argument("--split", default="val", choices=SPLITS, help="which episode lists (default val)")
@@ -36,6 +37,7 @@ def register(sub: argparse._SubParsersAction) -> None:
                    help="only these thinkings (comma-separated; default all recorded)")
     p.add_argument("--scale", default="zscore", choices=("zscore", "raw"),
                    help="summary: compare thinkings standardised per episode (default) or raw")
+    p.add_argument("--metric", default="success", help="curves: the validation metric to draw (default success)")
     p.set_defaults(func=run)
 
 
@@ -54,6 +56,8 @@ def file_stem(episode_id: str) -> str:
 
 
 def run(args: argparse.Namespace) -> int:
+    if args.what[0] == "curves":
+        return run_curves(args.what[1:], Path(args.out), args.metric)
     if args.what[0] == "summary":
         if len(args.what) != 2:
             raise ValueError("usage: mtnav viz summary RESULTS.json [--out DIR]")
@@ -124,4 +128,32 @@ def run_summary(path: Path, out: Path, thinkings: list[str] | None, scale: str) 
     stem = out / f"{path.stem}_phases"
     for written in (write_results(stem.with_suffix(".json"), table), save_summary_png(stem.with_suffix(".png"), table)):
         print(f"wrote {written}")
+    return 0
+
+
+def run_curves(items: list[str], out: Path, metric: str) -> int:
+    """``mtnav viz curves LABEL=RUN[,RUN...] ... --out FILE.png``: the curves, and their data as FILE.json."""
+    import json
+
+    from mtnav.viz.curves import learning_curves
+
+    if not items:
+        raise ValueError("usage: mtnav viz curves LABEL=RUN_DIR[,RUN_DIR...] ... --out FILE.png")
+    runs: dict[str, list[Path]] = {}
+    for item in items:
+        label, sep, dirs = item.partition("=")
+        if not sep or not label or not dirs:
+            raise ValueError(f"curves: want LABEL=RUN_DIR[,RUN_DIR...], got {item!r}")
+        folders = [Path(d) for d in dirs.split(",") if d]
+        missing = [str(f) for f in folders if not (f / "metrics" / "val.jsonl").is_file()]
+        if missing:
+            raise FileNotFoundError(f"curves {label}: no metrics/val.jsonl in {', '.join(missing)}")
+        runs[label] = folders
+    png = out if out.suffix == ".png" else out / "curves.png"
+    path, data = learning_curves(png, runs, metric)
+    png.with_suffix(".json").write_text(json.dumps({"metric": metric, "curves": data}, indent=1))
+    for label, c in data.items():
+        pts = ", ".join(f"{s}: {m:.1f}" for s, m in zip(c["steps"], c["mean"]))
+        print(f"{label} ({c['seeds']} seeds): {pts}")
+    print(f"curves: {path}")
     return 0

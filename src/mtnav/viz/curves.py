@@ -1,0 +1,82 @@
+"""Learning curves from run folders: validation metrics against environment steps, mean and spread over seeds.
+
+Every trainer appends one JSON line per validation to ``<run>/metrics/val.jsonl`` (``step`` and the summary's
+rates). A curve groups runs (the seeds of one setting) and, at each step that every one of them validated,
+gives the mean and the min–max over seeds, so settings can be compared per environment step.
+"""
+
+from __future__ import annotations
+
+import json
+from collections.abc import Mapping, Sequence
+from pathlib import Path
+
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt  # noqa: E402
+import numpy as np  # noqa: E402
+
+from mtnav.viz.topdown import save_png  # noqa: E402
+
+
+def read_val_log(folder: Path, metric: str = "success") -> dict[int, float]:
+    """``{step: metric}`` of one run's validations (missing or broken lines are skipped; an absent log is empty)."""
+    log = Path(folder) / "metrics" / "val.jsonl"
+    out: dict[int, float] = {}
+    if not log.is_file():
+        return out
+    for line in log.read_text().splitlines():
+        try:
+            rec = json.loads(line)
+        except json.JSONDecodeError:
+            continue
+        if isinstance(rec, dict) and isinstance(rec.get(metric), (int, float)) and isinstance(rec.get("step"), int):
+            out[rec["step"]] = float(rec[metric])
+    return out
+
+
+def curve(folders: Sequence[Path], metric: str = "success") -> dict[str, list]:
+    """Mean and min/max over ``folders`` at each step present in *all* of them (fewer steps rather than a
+    mean that changes its seeds midway). Steps of A3C runs differ by a few rollouts; they are matched on the
+    validation's index instead when the step sets differ."""
+    logs = [read_val_log(f, metric) for f in folders]
+    logs = [log for log in logs if log]
+    if not logs:
+        return {"steps": [], "mean": [], "low": [], "high": [], "seeds": 0}
+    common = sorted(set.intersection(*(set(log) for log in logs)))
+    if common:
+        rows = [[log[s] for s in common] for log in logs]
+        steps = common
+    else:  # asynchronous trainers: match the k-th validation of each run, at the mean of their steps
+        n = min(len(log) for log in logs)
+        ordered = [sorted(log.items())[:n] for log in logs]
+        rows = [[v for _, v in o] for o in ordered]
+        steps = [int(np.mean([o[k][0] for o in ordered])) for k in range(n)]
+    values = np.array(rows) * 100.0
+    return {"steps": steps, "mean": values.mean(0).tolist(), "low": values.min(0).tolist(),
+            "high": values.max(0).tolist(), "seeds": len(logs)}
+
+
+def learning_curves(path: str | Path, runs: Mapping[str, Sequence[Path]], metric: str = "success",
+                    title: str | None = None) -> tuple[Path | None, dict[str, dict[str, list]]]:
+    """One line per label (mean over its runs) with a band for the min–max over seeds; the PNG and the data."""
+    data = {label: curve(folders, metric) for label, folders in runs.items()}
+    fig, ax = plt.subplots(figsize=(6.4, 3.6), dpi=110)
+    drawn = 0
+    for label, c in sorted(data.items()):
+        if not c["steps"]:
+            continue
+        line, = ax.plot(c["steps"], c["mean"], marker="o", ms=3, lw=1, label=f"{label} ({c['seeds']} seeds)")
+        if c["seeds"] > 1:
+            ax.fill_between(c["steps"], c["low"], c["high"], color=line.get_color(), alpha=0.15, lw=0)
+        drawn += 1
+    if not drawn:
+        plt.close(fig)
+        return None, data
+    ax.set_xlabel("environment steps", fontsize=8)
+    ax.set_ylabel(f"val {'SR' if metric == 'success' else metric.upper()} (%)", fontsize=8)
+    ax.set_title(title or "Validation during training (mean; band: min-max over seeds)", fontsize=9)
+    ax.legend(fontsize=6, ncol=2)
+    fig.tight_layout()
+    return save_png(fig, path), data
