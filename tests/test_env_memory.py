@@ -107,10 +107,14 @@ def test_arrays_are_copies_and_bad_config_is_named():
 def test_history_is_sized_to_the_longest_episode_and_keeps_every_step():
     from mtnav.env.config import TaskConfig
 
-    assert TaskConfig().memory.history_capacity == 201  # 200-step living-room episodes plus the start
-    assert TaskConfig(max_steps_eval_living_room=300).memory.history_capacity == 301
-    assert TaskConfig(memory=MemoryConfig(history_capacity=100)).memory.history_capacity == 100  # the earlier FIFO
-    full, fifo = AgentMemory(1, TaskConfig().memory), AgentMemory(1, MemoryConfig(history_capacity=100))
+    evaluating = TaskConfig(mode="eval")
+    assert evaluating.resolved_memory.history_capacity == 201  # 200-step living-room episodes plus the start
+    assert TaskConfig().resolved_memory.history_capacity == 31  # training episodes end after 30 steps
+    assert evaluating.with_mode("train").resolved_memory.history_capacity == 31
+    assert TaskConfig(mode="eval", max_steps_eval_living_room=300).resolved_memory.history_capacity == 301
+    fixed = TaskConfig(memory=MemoryConfig(history_capacity=100))  # the earlier FIFO, in both modes
+    assert fixed.resolved_memory.history_capacity == fixed.with_mode("eval").resolved_memory.history_capacity == 100
+    full, fifo = AgentMemory(1, evaluating.resolved_memory), AgentMemory(1, MemoryConfig(history_capacity=100))
     for m in (full, fifo):
         m.reset(None, one([0, 0, 0, 0]), one(NO_BOX), [0.0])
     for t in range(1, 201):

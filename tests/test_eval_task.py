@@ -28,9 +28,9 @@ def test_history_capacity_follows_the_checkpoint_unless_given(test_dataset, tmp_
                                  "history_capacity=50"])
     result = train(cfg, tmp_path / "run")
     ckpt = result["checkpoint"]
-    assert eval_task_config(ckpt).memory.history_capacity == 50
-    assert eval_task_config(ckpt, {"history_capacity": 0}).memory.history_capacity == 201
-    assert eval_task_config("random").memory.history_capacity == 201
+    assert eval_task_config(ckpt).resolved_memory.history_capacity == 50
+    assert eval_task_config(ckpt, {"history_capacity": 0}).resolved_memory.history_capacity == 201
+    assert eval_task_config("random").resolved_memory.history_capacity == 201
     with pytest.raises(ValueError, match="unknown evaluation task option"):
         eval_task_config("random", {"walls": 1})
 

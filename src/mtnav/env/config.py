@@ -27,8 +27,10 @@ class TaskConfig:
     LookUp at the top or a LookDown at the bottom horizon (about a sixth of a random agent's actions). Either way a
     failed action leaves the state unchanged.
 
-    ``memory.history_capacity`` 0 (the default) sizes the exploration memory to the longest episode plus its start,
-    so every visited state is kept, as the paper's exploration thinking does.
+    ``memory.history_capacity`` 0 (the default) sizes the exploration memory to the longest episode of the mode
+    plus its start (31 rows when training, 201 when evaluating), so every visited state is kept, as the paper's
+    exploration thinking does, and training pays for no rows it can never fill; :attr:`resolved_memory` is what
+    the envs build.
     """
 
     mode: str = "train"
@@ -48,8 +50,6 @@ class TaskConfig:
         for name in ("max_steps_train", "max_steps_eval", "max_steps_eval_living_room"):
             if int(getattr(self, name)) < 1:
                 raise ValueError(f"TaskConfig.{name} must be >= 1, got {getattr(self, name)}")
-        if self.memory.history_capacity == 0:  # every state of the longest episode, its start included
-            object.__setattr__(self, "memory", replace(self.memory, history_capacity=self.longest_episode + 1))
 
     def max_steps(self, room_type: str) -> int:
         """The step limit of an episode in a room of this type, in the current mode."""
@@ -59,7 +59,17 @@ class TaskConfig:
 
     @property
     def longest_episode(self) -> int:
-        return max(self.max_steps_train, self.max_steps_eval, self.max_steps_eval_living_room)
+        """The most steps an episode of the current mode can take."""
+        if self.mode == "train":
+            return self.max_steps_train
+        return max(self.max_steps_eval, self.max_steps_eval_living_room)
+
+    @property
+    def resolved_memory(self) -> MemoryConfig:
+        """The memory config with ``history_capacity`` 0 replaced by the longest episode's steps plus the start."""
+        if self.memory.history_capacity:
+            return self.memory
+        return replace(self.memory, history_capacity=self.longest_episode + 1)
 
     def obstacle_hits(self, action, failed):
         """Which failed actions are collisions with an obstacle (scalars or arrays), per ``collisions``."""

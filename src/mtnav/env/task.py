@@ -69,9 +69,9 @@ class ObjectNavEnv(gym.Env):
         self._next_episode = 0
         self._embeddings = embedding_table(embeddings) if embeddings is not None else None
         dim = None if self._embeddings is None else self._embeddings.shape[1]
-        self.observation_space = observation_space(self.config.memory, dim)
+        self.observation_space = observation_space(self.config.resolved_memory, dim)
         self.action_space = action_space()
-        self.memory = AgentMemory(1, self.config.memory)
+        self.memory = AgentMemory(1, self.config.resolved_memory)
         self.training_episodes = 0  # training episodes started: the clock of the R_MA schedule
         self._done = True
         self._scene: TaskScene | None = None

@@ -70,11 +70,11 @@ class VectorObjectNavEnv(VectorEnv):
         self.bank = SceneBank(self.provider, names)
         self._embeddings = embedding_table(embeddings) if embeddings is not None else None
         dim = None if self._embeddings is None else self._embeddings.shape[1]
-        self.single_observation_space = observation_space(cfg.memory, dim)
+        self.single_observation_space = observation_space(cfg.resolved_memory, dim)
         self.single_action_space = action_space()
         self.observation_space = batch_space(self.single_observation_space, n)
         self.action_space = batch_space(self.single_action_space, n)
-        self.memory = AgentMemory(n, cfg.memory)
+        self.memory = AgentMemory(n, cfg.resolved_memory)
         self.training_episodes = 0
         self.render_mode = None
 
