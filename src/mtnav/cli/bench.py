@@ -24,6 +24,8 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("name", choices=sorted(BENCHES), help="which benchmark")
     p.add_argument("--data", default=None, help="dataset folder to benchmark on (built if missing)")
     p.add_argument("--quick", action="store_true", help="a shorter run, for smoke tests")
+    p.add_argument("--preset", default=None, choices=("quick", "paper"),
+                   help="train only: the training preset both trainers run (default paper)")
     p.add_argument("options", nargs="*", metavar="key=value",
                    help="train only: training options for the batched trainer, e.g. precision=fp32 num_envs=64")
     p.set_defaults(func=run)
@@ -37,6 +39,8 @@ def _resolve(name: str) -> Callable[[argparse.Namespace], dict]:
 def run(args: argparse.Namespace) -> int:
     if args.options and args.name != "train":
         raise ValueError(f"only `mtnav bench train` takes key=value options, got {' '.join(args.options)}")
+    if args.preset and args.name != "train":
+        raise ValueError("only `mtnav bench train` takes --preset")
     figures = _resolve(args.name)(args)
     print(json.dumps(figures, sort_keys=True))
     return 0
