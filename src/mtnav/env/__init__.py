@@ -8,6 +8,8 @@ Public API::
     AgentMemory                             # TOMG, pose history, obstacle cells, batched (memory.py)
     EpisodeRecord, episode_metrics          # per-episode SR, SPL, SSR, NSNPL, REP, CP (metrics.py)
     aggregate, summarize                    # ALL / L>=5 and per target, scene, room type (aggregate.py)
+
+Importing this package registers ``mtnav/ObjectNav-v0`` with Gymnasium (:mod:`mtnav.gym`).
 """
 
 from mtnav.env.aggregate import aggregate, summarize
@@ -18,6 +20,10 @@ from mtnav.env.metrics import EpisodeRecord, episode_metrics
 from mtnav.env.rewards import RewardConfig
 from mtnav.env.task import ObjectNavEnv
 from mtnav.env.vector import VectorObjectNavEnv
+
+from mtnav.gym import register as _register_gymnasium
+
+_register_gymnasium()
 
 __all__ = ["ObjectNavEnv", "VectorObjectNavEnv", "TaskConfig", "RewardConfig", "MemoryConfig", "EpisodeSpec",
            "AgentMemory", "EpisodeRecord", "episode_metrics", "aggregate", "summarize"]
