@@ -25,6 +25,9 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--record", action="store_true",
                    help="keep every step (states, actions, detections, per-thinking activations) in the results, "
                         "for `mtnav viz summary`")
+    p.add_argument("--threads", type=int, default=0, metavar="N",
+                   help="torch threads for a checkpoint's forward passes (default 0: the cores other processes "
+                        "leave free)")
     p.add_argument("--task", action="append", default=[], metavar="KEY=VALUE",
                    help="evaluation task option, repeatable: collisions=move_ahead|any (what CP counts), "
                         "history_capacity=N (exploration memory; default: the checkpoint's, else the longest "
@@ -48,6 +51,14 @@ def parse_task_options(items: list[str]) -> dict:
 def run(args: argparse.Namespace) -> int:
     if args.num_envs < 1:
         raise ValueError(f"--num-envs must be >= 1, got {args.num_envs}")
+    if args.threads < 0:
+        raise ValueError(f"--threads must be >= 0, got {args.threads}")
+    if args.agent not in ("random", "oracle"):  # a checkpoint: torch's threads matter
+        import torch
+
+        from mtnav.cores import free_cores
+
+        torch.set_num_threads(args.threads or free_cores())
     results = evaluate(args.data, agent=args.agent, split=args.split, episodes=args.episodes, out=args.out,
                        seed=args.seed, num_envs=args.num_envs, record=args.record,
                        task=parse_task_options(args.task))
