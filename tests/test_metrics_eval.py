@@ -151,3 +151,27 @@ def test_pickle_lists_and_unknown_classes(tmp_path):
     bad.write_text(json.dumps([{"scene": "FloorPlan21", "state": "0.00|0.00|90|0", "goal_object_type": "Spoon"}]))
     with pytest.raises(ValueError, match=r"kitchen_val_22.json.*\[0\].*'Spoon' is not one of the 22"):
         evaluate(root, "oracle", "val")
+
+
+def test_disagreeing_twins_are_refused_and_far_starts_are_skipped_and_counted(tmp_path):
+    root = write_toy_dataset(tmp_path / "d", SCENES[:1])
+    js = root / "test_val_split" / "kitchen_val_22.json"
+    records = json.loads(js.read_text())
+    changed = [dict(r) for r in records]
+    changed[2]["state"] = changed[0]["state"]
+    js.write_text(json.dumps(changed))
+    with pytest.raises(ValueError, match=r"kitchen_val_22.json: differs from its twin kitchen_val_22.pkl in 1 "):
+        evaluate(root, "oracle", "val")
+    (root / "test_val_split" / "kitchen_val_22.pkl").unlink()
+    changed = [dict(r) for r in records]
+    changed[1]["state"] = "9.00|9.00|90|0"  # a start far from the scene is another episode: skipped, not moved
+    js.write_text(json.dumps(changed))
+    with pytest.warns(UserWarning, match="1 of 4 val episodes skipped"):
+        r = evaluate(root, "oracle", "val")
+    assert r["skipped"] == {"start_beyond_snap_limit": 1} and r["snapped"] == 0 and r["evaluated"] == 3
+    assert "9.00|9.00|90|0" in r["skip_examples"][0]
+
+
+def test_cli_refuses_a_negative_seed(toy_data, capsys):
+    assert main(["eval", "--agent", "random", "--data", str(toy_data), "--split", "val", "--seed", "-1"]) == 2
+    assert "--seed must be >= 0, got -1" in capsys.readouterr().err

@@ -10,11 +10,12 @@ import pytest
 
 from mtnav.constants import CLASS_INDEX, SAVN60_INDEX, TARGET_CLASSES
 from mtnav.offline.episodes import (
-    Episode, draw_episodes, episode_path, nearest_state, read_episodes, resolve_episodes, write_episodes,
+    SNAP_LIMIT_M, Episode, draw_episodes, episode_path, nearest_state, read_episodes, resolve_episodes,
+    twin_differences, write_episodes,
 )
 from mtnav.offline.errors import DatasetError
 from mtnav.offline.keys import parse_key
-from test_offline_support import small_scene
+from test_offline_support import OBJECTS_3X3, small_scene
 
 
 def test_drawn_episodes_follow_the_protocol():
@@ -61,6 +62,8 @@ def test_both_forms_hold_the_same_episodes(tmp_path):
     ({"scene": "FloorPlan1", "state": "0|0", "goal_object_type": "Fridge", "task_data": []}, "not a state key"),
     ({"scene": "FloorPlan1", "state": "0.00|0.00|0|0", "goal_object_type": "Unicorn"}, "not one of the 22"),
     ({"state": "0.00|0.00|0|0", "goal_object_type": "Fridge"}, "'scene' missing"),
+    ({"scene": "FloorPlan1", "state": "nan|nan|0|0", "goal_object_type": "Fridge"}, "non-finite position"),
+    ({"scene": "FloorPlan1", "state": "inf|0.00|0|0", "goal_object_type": "Fridge"}, "non-finite position"),
 ])
 def test_bad_records_name_file_and_index(tmp_path, record, message):
     path = tmp_path / "x.json"
@@ -92,3 +95,40 @@ def test_resolve_snaps_to_the_nearest_state_that_reaches_the_goal():
     pot = CLASS_INDEX["Pot"]
     assert res.episodes[2].best_length == scene.dist[pot, scene.index["2.00|2.00|270|30"]]
     assert nearest_state(scene, "0.00|0.00|0|0", CLASS_INDEX["Toaster"]) == -1
+
+
+def test_starts_beyond_the_snap_limit_are_skipped_not_moved():
+    scene = small_scene()
+    fridge = CLASS_INDEX["Fridge"]
+    assert SNAP_LIMIT_M == 1.0
+    near, far = "0.50|1.20|0|0", "0.50|1.80|0|0"  # 0.70 m and 1.30 m from the nearest cell (0.50, 0.50)
+    assert scene.keys[nearest_state(scene, near, fridge)].startswith("0.50|0.50|0|")
+    assert nearest_state(scene, far, fridge) == -1
+    assert nearest_state(scene, far, fridge, max_distance=None) >= 0
+    eps = [Episode("FloorPlan1", s, "Fridge", ()) for s in (near, far, "9.00|9.00|0|0")]
+    with pytest.warns(UserWarning, match="2 episodes skipped"):
+        res = resolve_episodes(eps, lambda name: scene)
+    assert [e.state.split("|")[:2] for e in res.episodes] == [["0.50", "0.50"]] and res.snapped == 1
+    assert [i for i, _ in res.skipped] == [1, 2] and res.too_far == {1, 2}
+    assert "1.30 m from the nearest state" in res.skipped[0][1]
+
+
+def test_task_data_names_only_instances_some_state_sees():
+    """An instance no state sees has a shortest path of 0 in the field's evaluation (SPL 0 for a success)."""
+    hidden = ("Fridge|+09.00|+00.00|+09.00", 9.0, 9.0)  # far outside the 1.5 m of every state
+    scene = small_scene(objects=OBJECTS_3X3 + [hidden])
+    eps = draw_episodes(scene, 200, np.random.default_rng(0))
+    fridges = [e for e in eps if e.goal_object_type == "Fridge"]
+    assert fridges and all(e.task_data == ("Fridge|+00.90|+00.00|+00.25",) for e in fridges)
+    res = resolve_episodes([Episode("FloorPlan1", fridges[0].state, "Fridge", (hidden[0],))], lambda n: scene)
+    assert res.episodes[0].task_data == ("Fridge|+00.90|+00.00|+00.25",) and res.regoaled == 1
+
+
+def test_twin_differences_count_every_disagreement():
+    eps = draw_episodes(small_scene(), 6, np.random.default_rng(0))
+    other = list(eps)
+    other[2] = Episode(eps[2].scene, eps[2].state, eps[2].goal_object_type, ("Other|1|2|3",), eps[2].best_length)
+    assert twin_differences(eps, eps) == []
+    assert twin_differences(eps, [Episode(e.scene, e.state, e.goal_object_type, e.task_data) for e in eps]) == []
+    assert twin_differences(eps, other) == [2]
+    assert twin_differences(eps, other[:4]) == [2, 4, 5]

@@ -13,6 +13,7 @@ import pytest
 
 from mtnav.constants import CLASS_INDEX, TARGET_CLASSES
 from mtnav.offline.check import check_dataset
+from mtnav.offline.episodes import SNAP_LIMIT_M
 from mtnav.offline.graph import build_state_space
 from mtnav.offline.keys import parse_key
 from mtnav.offline.reader import OfflineDataset
@@ -139,16 +140,24 @@ def test_reads_and_resolves_the_released_val_pickle(peer_root):
     assert [(e.scene, e.state, e.goal_object_type, list(e.task_data)) for e in episodes] == \
            [(r["scene"], r["state"], r["goal_object_type"], r["task_data"]) for r in records]
     res = ds.resolve(episodes, warn=False)
-    assert not res.skipped and len(res.episodes) == 1000
     scenes = {name: ds.open_scene(name, with_features=False) for name in SCENES}
-    expect = 0
-    for e in episodes:
+    expect, far = 0, set()
+    for i, e in enumerate(episodes):
         sd = scenes[e.scene]
         c = CLASS_INDEX[e.goal_object_type]
         s = sd.index.get(e.state)
-        expect += s is None or sd.dist[c, s] < 1
-    assert res.snapped == expect and 0 < expect < 1000
-    for before, after in zip(episodes, res.episodes):
+        if s is None or sd.dist[c, s] < 1:  # snapped, unless the graph's 8 cells are beyond the limit
+            x, z, _, _ = parse_key(e.state)
+            reach = sd.poses[sd.dist[c] >= 1]
+            if np.hypot(reach[:, 0] - x, reach[:, 1] - z).min().round(3) > SNAP_LIMIT_M:
+                far.add(i)
+            else:
+                expect += 1
+    assert {i for i, _ in res.skipped} == res.too_far == far and 0 < len(far) < 1000
+    assert all("starts are snapped within" in why for _, why in res.skipped)
+    assert res.snapped == expect and 0 < expect < 1000 and len(res.episodes) == 1000 - len(far)
+    kept = [e for i, e in enumerate(episodes) if i not in far]
+    for before, after in zip(kept, res.episodes):
         sd = scenes[after.scene]
         c = CLASS_INDEX[after.goal_object_type]
         assert after.best_length == sd.dist[c, sd.index[after.state]] >= 1

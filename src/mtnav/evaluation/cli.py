@@ -31,6 +31,8 @@ def register(sub: argparse._SubParsersAction) -> None:
 def run(args: argparse.Namespace) -> int:
     if args.num_envs < 1:
         raise ValueError(f"--num-envs must be >= 1, got {args.num_envs}")
+    if args.seed < 0:
+        raise ValueError(f"--seed must be >= 0, got {args.seed}")
     results = evaluate(args.data, agent=args.agent, split=args.split, episodes=args.episodes, out=args.out,
                        seed=args.seed, num_envs=args.num_envs, record=args.record)
     print(f"{results['agent']} on {results['split']}: {results['evaluated']} episodes "

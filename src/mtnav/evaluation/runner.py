@@ -3,8 +3,8 @@
 Episodes come from the dataset's ``test_val_split`` lists, the first N of each room type (the field runs 250),
 in file order. Entries that cannot be run faithfully are skipped *and counted* in the results (``skipped`` by
 reason, with examples), never run with another meaning: a scene the dataset does not have, a goal class no state
-of the scene can see. Starts made with an older simulator are snapped to the nearest state by the offline layer
-(``snapped`` counts them). Rewards are the base reward R_B only (the R_MA schedule is for training).
+of the scene can see, a start farther than the snap limit from every state. Starts made with an older simulator
+are snapped to the nearest state by the offline layer (``snapped`` counts them). Rewards are the base reward R_B only (the R_MA schedule is for training).
 
 Episode wall time is the batch's step time (env and agent) shared equally by the episodes running in it.
 
@@ -65,7 +65,7 @@ def load_eval_episodes(dataset: OfflineDataset, scenes: SceneProvider, split: st
         res = dataset.resolve([e for _, e in known], warn=False)
         dropped = {j for j, _ in res.skipped}
         for j, reason in res.skipped:
-            skipped["goal_visible_from_nowhere"] += 1
+            skipped["start_beyond_snap_limit" if j in res.too_far else "goal_visible_from_nowhere"] += 1
             if len(examples) < 10:
                 examples.append(f"{path.name}[{known[j][0]}]: {reason}")
         kept = [known[j][0] for j in range(len(known)) if j not in dropped]

@@ -3,7 +3,9 @@
 A record is ``{scene, state, goal_object_type, task_data, glove_embedding}``; the embedding is SAVN's 60x1
 one-hot, kept only for the peers' readers (ours use the goal type). Pickles are read through the restricted
 unpickler. Released lists were made with an older simulator, so ``resolve_episodes`` snaps their starts to the
-nearest state of our graphs and resolves goals by type, counting what it changed.
+nearest state of our graphs (within ``SNAP_LIMIT_M``; a start farther from every state is skipped, never moved
+across the room) and resolves goals by type, counting what it changed. ``task_data`` names the instances of the
+goal that some state sees (an instance seen from nowhere has no shortest path to it).
 """
 
 from __future__ import annotations
@@ -27,6 +29,9 @@ EPISODE_SPLITS = ("val", "test")
 EPISODE_ROOMS = ROOM_TYPES + (ROBOTHOR_ROOM,)
 EPISODES_PER_SCENE = 200
 SAVN60_SIZE = 60
+# How far (metres, in x-z) a start that is not a state of the graph may be moved to the nearest state: a few grid
+# cells, what separates an older simulator's grid from ours; a start farther off is not this episode any more.
+SNAP_LIMIT_M = 1.0
 
 
 @dataclass(frozen=True)
@@ -49,6 +54,7 @@ class EpisodeScene(Protocol):
     poses: np.ndarray
     object_ids: list[str]
     object_class: np.ndarray
+    object_visible: np.ndarray | None  # (S, O) bool; None when only per-class visibility is known
     dist: np.ndarray
 
 
@@ -128,8 +134,16 @@ def write_episodes(root: str | Path, room: str, split: str, episodes: Sequence[E
 
 
 def instances_of(scene: EpisodeScene, class_index: int) -> tuple[str, ...]:
-    """objectIds of the scene's instances of a target class, in the scene's object order."""
-    return tuple(o for o, c in zip(scene.object_ids, np.asarray(scene.object_class).tolist()) if c == class_index)
+    """objectIds of the scene's instances of a target class that some state sees, in the scene's object order.
+
+    An instance no state sees (inside a closed receptacle, behind others) is left out: the field's evaluation
+    takes the shortest path to each instance in ``task_data``, and one to an instance seen from nowhere is 0,
+    which scores SPL 0 for a success. Scenes without per-object visibility give every instance of the class.
+    """
+    visible = getattr(scene, "object_visible", None)
+    seen = np.asarray(visible).any(axis=0).tolist() if visible is not None else [True] * len(scene.object_ids)
+    return tuple(o for o, c, v in zip(scene.object_ids, np.asarray(scene.object_class).tolist(), seen)
+                 if c == class_index and v)
 
 
 def draw_episodes(scene: EpisodeScene, n: int = EPISODES_PER_SCENE, rng: np.random.Generator | None = None,
@@ -159,11 +173,13 @@ class Resolution:
     snapped: int = 0  # starts not in the graph, moved to the nearest state that reaches the goal
     regoaled: int = 0  # task_data replaced by the scene's instances of the goal type
     skipped: list[tuple[int, str]] = field(default_factory=list)  # (input index, reason)
+    too_far: set[int] = field(default_factory=set)  # input indices of those skipped for a start beyond the limit
 
 
-def nearest_state(scene: EpisodeScene, key: str, goal_class: int) -> int:
+def nearest_state(scene: EpisodeScene, key: str, goal_class: int, max_distance: float | None = SNAP_LIMIT_M) -> int:
     """The state nearest in x, z to a key's position, with its rotation and horizon (the nearest present), among
-    those that reach the goal class; −1 when none does."""
+    those that reach the goal class; −1 when none does or the nearest is more than ``max_distance`` metres away
+    (None: no limit)."""
     x, z, rot, hor = parse_key(key)
     poses = np.asarray(scene.poses, dtype=np.float64)
     cand = np.flatnonzero(np.asarray(scene.dist)[goal_class] >= 1)
@@ -174,13 +190,42 @@ def nearest_state(scene: EpisodeScene, key: str, goal_class: int) -> int:
     dhor = np.abs(p[:, 3] - hor)
     dpos = np.round(np.hypot(p[:, 0] - x, p[:, 1] - z), 3)  # mm, so equal distances tie exactly
     # Position first, then the closest rotation, then horizon, then the lowest state index.
-    return int(cand[np.lexsort((cand, dhor, drot, dpos))[0]])
+    best = int(np.lexsort((cand, dhor, drot, dpos))[0])
+    if max_distance is not None and not dpos[best] <= max_distance:
+        return -1
+    return int(cand[best])
+
+
+def snap_distance(scene: EpisodeScene, key: str, state: int) -> float:
+    """Metres in x-z between a key's position and a state's."""
+    x, z, _, _ = parse_key(key)
+    px, pz = np.asarray(scene.poses, dtype=np.float64)[state, :2]
+    return float(np.hypot(px - x, pz - z))
+
+
+def unsnappable(scene: EpisodeScene, key: str, goal_class: int) -> str:
+    """Why ``nearest_state`` found no state for a start: the goal is seen from nowhere, or every state that
+    reaches it is beyond the snap limit."""
+    s = nearest_state(scene, key, goal_class, max_distance=None)
+    if s < 0:
+        return f"no state sees a {TARGET_CLASSES[goal_class]}"
+    return (f"start {key} is {snap_distance(scene, key, s):.2f} m from the nearest state that reaches the goal "
+            f"({scene.keys[s]}); starts are snapped within {SNAP_LIMIT_M:g} m")
+
+
+def twin_differences(a: Sequence[Episode], b: Sequence[Episode]) -> list[int]:
+    """Indices where two episode lists (a pickle and its JSON twin) disagree on scene, start, goal or task_data;
+    the indices past the shorter list count as differences. ``best_length`` is the JSON's own and is ignored."""
+    key = lambda e: (e.scene, e.state, e.goal_object_type, tuple(e.task_data))  # noqa: E731
+    diff = [i for i, (x, y) in enumerate(zip(a, b)) if key(x) != key(y)]
+    return diff + list(range(min(len(a), len(b)), max(len(a), len(b))))
 
 
 def resolve_episodes(episodes: Iterable[Episode], open_scene: Callable[[str], EpisodeScene],
                      warn: bool = True) -> Resolution:
     """Snap starts missing from a scene's graph and resolve goals by type; episodes whose goal class no state of
-    the scene can see are skipped (counted, with one warning). ``best_length`` is filled in from ``dist``."""
+    the scene can see, or whose start lies beyond ``SNAP_LIMIT_M`` of every state that reaches the goal, are
+    skipped (counted, with one warning). ``best_length`` is filled in from ``dist``."""
     res = Resolution([])
     opened: dict[str, EpisodeScene] = {}  # lists interleave scenes; open each once
     for i, e in enumerate(episodes):
@@ -193,7 +238,9 @@ def resolve_episodes(episodes: Iterable[Episode], open_scene: Callable[[str], Ep
         if s < 0 or scene.dist[c, s] < 1:
             s = nearest_state(scene, e.state, c)
             if s < 0:
-                res.skipped.append((i, f"{e.scene}: no state sees a {e.goal_object_type}"))
+                res.skipped.append((i, f"{e.scene}: {unsnappable(scene, e.state, c)}"))
+                if nearest_state(scene, e.state, c, max_distance=None) >= 0:
+                    res.too_far.add(i)
                 continue
             res.snapped += 1
         if tuple(e.task_data) != ids:
@@ -204,6 +251,7 @@ def resolve_episodes(episodes: Iterable[Episode], open_scene: Callable[[str], Ep
     return res
 
 
-__all__ = ["EPISODE_DIR", "EPISODE_SPLITS", "EPISODE_ROOMS", "EPISODES_PER_SCENE", "Episode", "EpisodeScene",
-           "episode_path", "savn60_embedding", "episodes_from_records", "read_episodes", "write_episodes",
-           "instances_of", "draw_episodes", "Resolution", "nearest_state", "resolve_episodes"]
+__all__ = ["EPISODE_DIR", "EPISODE_SPLITS", "EPISODE_ROOMS", "EPISODES_PER_SCENE", "SNAP_LIMIT_M", "Episode",
+           "EpisodeScene", "episode_path", "savn60_embedding", "episodes_from_records", "read_episodes",
+           "write_episodes", "instances_of", "draw_episodes", "Resolution", "nearest_state", "snap_distance",
+           "unsnappable", "twin_differences", "resolve_episodes"]

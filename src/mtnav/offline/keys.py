@@ -25,8 +25,10 @@ def parse_key(key: str) -> tuple[float, float, int, int]:
     try:
         x, z = float(parts[0]), float(parts[1])
         rot, hor = int(round(float(parts[2]))), int(round(float(parts[3])))
-    except ValueError:
+    except (ValueError, OverflowError):  # OverflowError: round(inf)
         raise ValueError(f"not a state key (want 'x|z|rotation|horizon'): {key!r}") from None
+    if not (np.isfinite(x) and np.isfinite(z)):
+        raise ValueError(f"not a state key (non-finite position): {key!r}")
     return x, z, rot % 360, hor
 
 

@@ -15,6 +15,7 @@ from mtnav.offline.compact import COMPACT_FILE, CompactStore, FeatureExpander, r
 from mtnav.offline.dense import DETR_FILE, RESNET_FILE, DenseFeatures
 from mtnav.offline.episodes import (
     EPISODE_DIR, EPISODE_ROOMS, Episode, Resolution, episode_path, read_episodes, resolve_episodes,
+    twin_differences,
 )
 from mtnav.offline.errors import DatasetError, ProblemLog
 from mtnav.offline.graph import GRAPH_FILE, read_graph
@@ -84,7 +85,7 @@ def load_feature_tables(path: Path) -> FeatureExpander:
     try:
         return FeatureTables.load(path)
     except (OSError, KeyError, ValueError) as e:
-        raise DatasetError(path, "", f"cannot read the feature tables ({e})") from None
+        raise DatasetError(path, "", f"cannot read the feature tables ({str(e).removeprefix(f'{path}: ')})") from None
 
 
 class OfflineDataset:
@@ -178,14 +179,21 @@ class OfflineDataset:
         return scene
 
     def episode_files(self, split: str) -> dict[str, Path]:
-        """room type → its episode list for a split (the JSON form preferred: no unpickling)."""
+        """room type → its episode list for a split (the JSON form preferred: no unpickling).
+
+        Where both forms exist they must hold the same episodes, or the results would depend on which one is
+        read: twins that differ are refused, with the count of episodes that differ.
+        """
         out = {}
         for room in EPISODE_ROOMS:
-            for ext in ("json", "pkl"):
-                p = episode_path(self.root, room, split, ext)
-                if p.is_file():
-                    out[room] = p
-                    break
+            js, pkl = (episode_path(self.root, room, split, ext) for ext in ("json", "pkl"))
+            if js.is_file() and pkl.is_file():
+                diff = twin_differences(read_episodes(pkl), read_episodes(js))
+                if diff:
+                    raise DatasetError(js, "", f"differs from its twin {pkl.name} in {len(diff)} episode(s) "
+                                       f"(first: [{diff[0]}]); rebuild the lists or delete the stale one")
+            if js.is_file() or pkl.is_file():
+                out[room] = js if js.is_file() else pkl
         return out
 
     def episodes(self, split: str, room_types: list[str] | tuple[str, ...] | None = None) -> list[Episode]:
