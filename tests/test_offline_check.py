@@ -114,3 +114,90 @@ def test_broken_files_are_one_problem_each_and_checking_goes_on(tmp_path):
 def test_a_missing_root_is_one_problem(tmp_path):
     problems = check_dataset(tmp_path / "nowhere")
     assert len(problems) == 1 and problems[0].message == "no such dataset folder"
+
+
+def _by_file(problems, path):
+    return [p for p in problems if p.file == str(path)]
+
+
+def test_damaged_feature_tables_are_errors(tmp_path):
+    """NaN or replaced values in feature_tables.h5 read without complaint but zero the agent's SR: the check
+    refuses non-finite values and compares the tables with those rebuilt from their seed."""
+    root = tmp_path / "ds"
+    _build(root)
+    path = root / FEATURE_TABLES_FILE
+    assert _by_file(check_dataset(root), path) == []
+    with h5py.File(path, "r+") as f:
+        f["image_bank"][0, :3] = np.nan
+    nan = _by_file(check_dataset(root), path)
+    assert len(nan) == 1 and "non-finite" in nan[0].message and nan[0].severity == "error"
+    tables().save(path)
+    with h5py.File(path, "r+") as f:
+        shape = f["class_table"].shape
+        f["class_table"][...] = np.random.default_rng(0).random(shape, dtype=np.float32)
+        f["variant_rows"][0, 0] += 1
+    replaced = _by_file(check_dataset(root), path)
+    assert {p.key for p in replaced} == {"class_table", "variant_rows"}
+    assert all("rebuilt from seed 3" in p.message for p in replaced)
+    tables(seed=4).save(path)  # sound tables, but not this dataset's
+    assert [p.key for p in _by_file(check_dataset(root), path)] == ["seed"]
+
+
+def test_non_finite_dense_feature_maps_are_errors(tmp_path):
+    root = tmp_path / "ds"
+    scenes = _build(root)
+    keys = scenes["FloorPlan2"].keys
+    path = root / "FloorPlan2" / "resnet18_featuremap.hdf5"
+    with h5py.File(path, "r+") as f:
+        f[keys[5]][0, 7, 3, 3] = np.nan
+        f[keys[6]][0, 0, 0, 0] = np.inf
+    bad = _by_file(check_dataset(root), path)
+    assert {(p.key, p.severity) for p in bad} == {(keys[5], "error"), (keys[6], "error")}
+    assert all("non-finite" in p.message for p in bad)
+
+
+def test_a_complete_scene_the_manifest_does_not_list_is_an_error(tmp_path):
+    root = tmp_path / "ds"
+    _build(root)
+    write_scene(root / "FloorPlan5", small_scene("FloorPlan5"), compact=compact_for(small_scene("FloorPlan5")))
+    lost = [p for p in check_dataset(root) if p.key == "FloorPlan5"]
+    assert len(lost) == 1 and lost[0].file == str(root / "manifest.json") and lost[0].severity == "error"
+
+
+def test_empty_or_disagreeing_episode_lists_and_far_starts_are_errors(tmp_path):
+    root = tmp_path / "ds"
+    _build(root)
+    write_episodes(root, "kitchen", "test", [])
+    js = root / "test_val_split" / "kitchen_val_22.json"
+    records = json.loads(js.read_text())
+    records[1]["goal_object_type"] = "Toaster" if records[1]["goal_object_type"] != "Toaster" else "Fridge"
+    records[3]["state"] = "9.00|9.00|0|0"  # a start 12 m from any state: no longer this episode
+    js.write_text(json.dumps(records))
+    found = {(p.file.replace(str(root), "<root>"), p.key.split(" ")[0], p.severity): p.message
+             for p in check_dataset(root)}
+    assert found[("<root>/test_val_split/kitchen_test_22.pkl", "", "error")] == "holds no episodes"
+    assert found[("<root>/test_val_split/kitchen_test_22.json", "", "error")] == "holds no episodes"
+    assert "in 2 of 5 episodes (first: [1])" in found[("<root>/test_val_split/kitchen_val_22.json", "", "error")]
+    assert "starts are snapped within 1 m" in found[("<root>/test_val_split/kitchen_val_22.json", "[3]", "error")]
+
+
+def test_a_scene_file_that_is_not_an_object_and_leftover_temporary_files(tmp_path):
+    root = tmp_path / "ds"
+    _build(root)
+    (root / "FloorPlan1" / "scene.json").write_text("[1, 2]")
+    (root / "FloorPlan1" / ".graph.json.k2j4h1x9.tmp").write_text("{")
+    found = {(p.file.replace(str(root), "<root>"), p.severity): p.message for p in check_dataset(root)}
+    assert "JSON object, got a list" in found[("<root>/FloorPlan1/scene.json", "error")]
+    assert "interrupted write" in found[("<root>/FloorPlan1/.graph.json.k2j4h1x9.tmp", "warning")]
+
+
+def test_cli_max_problems_must_not_be_negative(tmp_path, capsys):
+    from mtnav.cli.main import main
+
+    root = tmp_path / "ds"
+    _build(root)
+    assert main(["data", "check", str(root), "--max-problems", "-1"]) == 2
+    assert "--max-problems must be >= 0, got -1" in capsys.readouterr().err
+    assert main(["data", "check", str(root), "--max-problems", "0"]) == 1  # FloorPlan4 has no folder
+    out = capsys.readouterr()
+    assert out.out.splitlines() == ["... and 1 more"] and "1 error(s)" in out.err

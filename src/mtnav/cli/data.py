@@ -34,7 +34,8 @@ def register(sub: argparse._SubParsersAction) -> None:
 
     c = dsub.add_parser("check", help="validate a dataset (ours or downloaded); lists every problem")
     c.add_argument("root", type=Path, help="dataset folder (e.g. a downloaded Scene_Data)")
-    c.add_argument("--max-problems", type=int, default=200, help="print at most this many problems")
+    c.add_argument("--max-problems", type=int, default=200,
+                   help="print at most this many problems (0: none, only the count)")
     c.set_defaults(func=_check)
 
     g = dsub.add_parser("grids", help="measure the reconstructed reachable grids against a grid file")
@@ -66,6 +67,8 @@ def _build(args: argparse.Namespace) -> int:
 def _check(args: argparse.Namespace) -> int:
     from mtnav.offline.check import check_dataset
 
+    if args.max_problems < 0:
+        raise ValueError(f"--max-problems must be >= 0, got {args.max_problems}")
     problems = check_dataset(args.root)
     for p in problems[: args.max_problems]:
         print(p)

@@ -8,22 +8,26 @@ from pathlib import Path
 import numpy as np
 
 from mtnav.constants import ACTIONS, CLASS_INDEX, TARGET_CLASSES
+from mtnav.fileio import stale_temps
 from mtnav.offline.compact import COMPACT_FILE, read_compact
-from mtnav.offline.dense import DETR_FILE, RESNET_FILE, read_detr, read_resnet
-from mtnav.offline.episodes import EPISODE_DIR, nearest_state, read_episodes
+from mtnav.offline.dense import DETR_FILE, RESNET_FILE, RESNET_SIZE, read_detr, read_resnet
+from mtnav.offline.episodes import (
+    EPISODE_DIR, nearest_state, read_episodes, snap_distance, twin_differences, unsnappable,
+)
 from mtnav.offline.errors import DatasetError, Problem, ProblemLog
 from mtnav.offline.graph import GRAPH_FILE, read_graph
 from mtnav.offline.layout import (
     GRID_FILE, METADATA_FILE, OPTIMAL_ACTION_FILE, VISIBLE_MAP_FILE, read_grid, read_metadata_visibility,
     read_optimal_actions, read_visible_map,
 )
-from mtnav.offline.manifest import read_manifest
+from mtnav.offline.manifest import MANIFEST_FILE, Manifest, read_manifest
 from mtnav.offline.paths import actions_consistent
 from mtnav.offline.reader import (
     COMPLETE_MARKER, FEATURE_TABLES_FILE, load_feature_tables, missing_files, scene_sort_key,
 )
 from mtnav.offline.scene_data import SceneData
 from mtnav.offline.store import DETR_LABEL_COL
+from mtnav.perception.features import FeatureTables
 from mtnav.perception.vocabulary import N_CODES
 from mtnav.world.scene import SCENE_FILE, Scene
 
@@ -50,7 +54,15 @@ def check_dataset(root: str | Path) -> list[Problem]:
     if not names:
         log.add(root, "", "no scene folders (none holds a graph.json)")
     if any((root / n / COMPACT_FILE).exists() for n in folders):
-        _check_tables(root / FEATURE_TABLES_FILE, log)
+        _check_tables(root / FEATURE_TABLES_FILE, manifest, log)
+    if manifest is not None:
+        for n in sorted(folders - set(manifest.scenes), key=scene_sort_key):
+            if (root / n / COMPLETE_MARKER).is_file():
+                log.add(root / MANIFEST_FILE, n, "does not list this complete scene (two builds at once?): it has "
+                        "no room type or split here; rerun `mtnav data build` for it")
+    for folder in [root, root / EPISODE_DIR] + [root / n for n in sorted(folders)]:
+        for tmp in stale_temps(folder):
+            log.add(tmp, "", "temporary file of an interrupted write; the next build removes it", "warning")
     scenes: dict[str, SceneData] = {}
     for name in names:
         scene = _check_scene(root / name, ours, log)
@@ -60,11 +72,21 @@ def check_dataset(root: str | Path) -> list[Problem]:
     return log.problems
 
 
-def _check_tables(path: Path, log: ProblemLog) -> None:
+def _check_tables(path: Path, manifest: Manifest | None, log: ProblemLog) -> None:
+    """The tables load, hold finite values, are the dataset's (seed, noise) and equal a rebuild from them."""
     try:
-        load_feature_tables(path)
+        tables = load_feature_tables(path)
     except DatasetError as e:
         log.add(e.path, e.key, e.message)
+        return
+    assert isinstance(tables, FeatureTables)  # what load_feature_tables reads
+    if manifest is not None and tables.seed != manifest.seed:
+        log.add(path, "seed", f"tables of seed {tables.seed}, the manifest's dataset seed is {manifest.seed}")
+    if manifest is not None and manifest.noise and tables.noise.to_dict() != manifest.noise:
+        log.add(path, "noise", "tables made with another noise model than the manifest's")
+    for line in tables.differences_from_seed():
+        name, _, msg = line.partition(": ")
+        log.add(path, name, f"{msg}: the file is damaged; delete it and rerun the build, which remakes it")
 
 
 def _guard(log: ProblemLog, fn, *args):
@@ -150,7 +172,12 @@ def _check_features(d: Path, scene: SceneData, log: ProblemLog) -> None:
                 log.add(d / COMPACT_FILE, "object_ids", f"differ from the objects of {VISIBLE_MAP_FILE} "
                         "(detection instances index the store's list)", "warning")
     if (d / RESNET_FILE).is_file():
-        _guard(log, read_resnet, d / RESNET_FILE, scene.keys, log)
+        got = _guard(log, read_resnet, d / RESNET_FILE, scene.keys, log)
+        if got is not None:
+            flat, starts = got
+            for s, st in enumerate(starts.tolist()):  # one state at a time: a mapped file is never copied whole
+                if not np.isfinite(flat[st:st + RESNET_SIZE]).all():
+                    log.add(d / RESNET_FILE, scene.keys[s], "non-finite values (NaN or inf) in the feature map")
     if (d / DETR_FILE).is_file():
         got = _guard(log, read_detr, d / DETR_FILE, scene.keys, log)
         if got is not None:
@@ -171,12 +198,16 @@ def _check_episodes(folder: Path, scenes: dict[str, SceneData], log: ProblemLog)
         episodes = _guard(log, read_episodes, path)
         if episodes is None:
             continue
+        if not episodes:
+            log.add(path, "", "holds no episodes")
+            continue
         twin = path.with_suffix(".json")
         if path.suffix == ".pkl" and twin.is_file():
             other = _guard(log, read_episodes, twin)
-            if other is not None and [(e.scene, e.state, e.goal_object_type) for e in other] != \
-                    [(e.scene, e.state, e.goal_object_type) for e in episodes]:
-                log.add(twin, "", f"differs from {path.name}")
+            diff = twin_differences(episodes, other) if other is not None else []
+            if diff:
+                log.add(twin, "", f"differs from {path.name} in {len(diff)} of {max(len(episodes), len(other))} "
+                        f"episodes (first: [{diff[0]}]); the evaluation refuses such twins")
         for i, e in enumerate(episodes):
             key = f"[{i}] {e.scene} {e.state} {e.goal_object_type}"
             scene = scenes.get(e.scene)
@@ -188,7 +219,11 @@ def _check_episodes(folder: Path, scenes: dict[str, SceneData], log: ProblemLog)
                 log.add(path, key, f"no state of {e.scene} sees a {e.goal_object_type}")
             elif e.state not in scene.index:
                 s = nearest_state(scene, e.state, c)
-                log.add(path, key, f"start state not in the graph; resolve snaps it to {scene.keys[s]}", "warning")
+                if s < 0:
+                    log.add(path, key, f"{unsnappable(scene, e.state, c)}: the evaluation skips it")
+                else:
+                    log.add(path, key, f"start state not in the graph; resolve snaps it to {scene.keys[s]} "
+                            f"({snap_distance(scene, e.state, s):.2f} m away)", "warning")
             elif scene.dist[c, scene.index[e.state]] < 1:
                 log.add(path, key, "the goal cannot be reached from the start state")
             unknown = [o for o in e.task_data if o not in scene.object_ids]

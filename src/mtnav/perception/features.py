@@ -261,6 +261,28 @@ class FeatureTables:
         out[b, lab - 1] = row
         return out
 
+    # ---- verification --------------------------------------------------------------------------------------
+
+    def differences_from_seed(self) -> list[str]:
+        """What in these tables is not what ``create(seed, noise)`` makes, one line per table; [] when they are.
+
+        The tables are a function of the stored seed and noise model, so a file whose values were damaged or
+        replaced (NaN, random numbers) is found by rebuilding it. Integer tables must match exactly; float tables
+        to within a few float32 ulps, since ``exp`` may round differently on another CPU.
+        """
+        fresh = FeatureTables.create(self.seed, self.noise)
+        out = []
+        for name, (_, dtype) in _SHAPES.items():
+            mine, want = getattr(self, name), getattr(fresh, name)
+            if np.issubdtype(dtype, np.floating):
+                bad = ~np.isclose(mine, want, rtol=1e-5, atol=1e-6) | ~np.isfinite(mine)
+            else:
+                bad = mine != want
+            n = int(np.count_nonzero(bad))
+            if n:
+                out.append(f"{name}: {n} of {mine.size} values differ from the tables rebuilt from seed {self.seed}")
+        return out
+
     # ---- storage -------------------------------------------------------------------------------------------
 
     def save(self, path: str | Path) -> None:
@@ -303,5 +325,8 @@ class FeatureTables:
                 a = f[name][()]
                 if a.shape != shape or a.dtype != dtype:
                     raise ValueError(f"{path}: dataset {name!r} is {a.dtype}{a.shape}, want {np.dtype(dtype)}{shape}")
+                if a.dtype.kind == "f" and not np.isfinite(a).all():
+                    raise ValueError(f"{path}: dataset {name!r} holds {int(np.count_nonzero(~np.isfinite(a)))} "
+                                     "non-finite values (a damaged file)")
                 arrays[name] = a
         return cls(seed=seed, noise=noise, **arrays)

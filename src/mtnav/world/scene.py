@@ -116,6 +116,8 @@ class Scene:
 
     @classmethod
     def from_json(cls, d: dict, where: str = "scene") -> "Scene":
+        if not isinstance(d, dict):
+            raise ValueError(f"{where}: a scene file holds a JSON object, got a {type(d).__name__}")
         try:
             reach = np.asarray(d.get("reachable", []), dtype=np.float64).reshape(-1, 2)
             return cls(
