@@ -143,3 +143,74 @@ def test_cli_grids_measures_reconstruction_against_real_grids(shared_thor, tmp_p
     assert set(report) == {"kitchen", "bathroom"}
     assert report["kitchen"]["n_truth"] == len(grids["FloorPlan1"])
     assert report["kitchen"]["recall"] > 0.85 and report["bathroom"]["recall"] > 0.8
+
+
+def test_a_build_holds_an_exclusive_lock_on_its_folder(tmp_path, monkeypatch):
+    """Two builds into one folder each rewrote manifest.json from what they had read: scenes were lost. A build
+    now holds an exclusive lock on the folder, so a second one waits (and says so)."""
+    import fcntl
+    import os
+    import threading
+
+    import mtnav.offline.build as build
+    from mtnav.fileio import exclusive_lock
+
+    root = tmp_path / "d"
+    held = []
+    real = build._prepare_root
+
+    def probe(r, *args):
+        fd = os.open(r, os.O_RDONLY)
+        try:
+            fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+            held.append(False)
+        except BlockingIOError:
+            held.append(True)
+        finally:
+            os.close(fd)
+        return real(r, *args)
+
+    monkeypatch.setattr(build, "_prepare_root", probe)
+    build_dataset(root, BuildOptions(scenes=["FloorPlan402"], episodes_per_scene=0, workers=1))
+    assert held == [True]
+    order = []
+    with exclusive_lock(root):
+        t = threading.Thread(target=lambda: (build_dataset(root, BuildOptions(scenes=["FloorPlan401"],
+                                                           episodes_per_scene=0, workers=1)), order.append("b")))
+        t.start()
+        t.join(1.0)
+        order.append("a")
+    t.join(120)
+    assert order == ["a", "b"]
+    assert set(json.loads((root / "manifest.json").read_text())["scenes"][i]["name"] for i in range(2)) == \
+        {"FloorPlan401", "FloorPlan402"}
+
+
+def test_a_rerun_removes_the_temporary_files_of_a_killed_build(tmp_path):
+    root = tmp_path / "d"
+    opts = BuildOptions(scenes=["FloorPlan402"], episodes_per_scene=0, workers=1)
+    build_dataset(root, opts)
+    stale = [root / ".feature_tables.h5.a1b2c3d4.tmp", root / "FloorPlan402" / ".features.h5.zz99yy88.tmp",
+             root / "test_val_split" / ".bathroom_test_22.json.q1w2e3r4.tmp"]
+    for p in stale:
+        p.parent.mkdir(exist_ok=True)
+        p.write_bytes(b"half")
+    keep = root / "FloorPlan402" / "notes.tmp"  # not a name our writers make
+    keep.write_text("mine")
+    assert {p.file for p in check_dataset(root) if "interrupted write" in p.message} == {str(p) for p in stale}
+    build_dataset(root, opts)
+    assert not any(p.exists() for p in stale) and keep.exists()
+
+
+def test_bad_build_options_are_one_line_errors(tmp_path):
+    afile = tmp_path / "afile"
+    afile.write_text("x")
+    with pytest.raises(ValueError, match="--out .*afile: is a file"):
+        build_dataset(afile, BuildOptions(scenes=["FloorPlan402"], workers=1))
+    with pytest.raises(ValueError, match="--seed must be >= 0, got -1"):
+        BuildOptions(seed=-1)
+    with pytest.raises(ValueError, match="--workers must be >= 1, got 0"):
+        BuildOptions(workers=0)
+    r = subprocess.run([sys.executable, "-m", "mtnav.cli.main", "data", "build", "--out", str(afile), "--scenes",
+                        "FloorPlan402"], capture_output=True, text=True)
+    assert r.returncode == 2 and "is a file" in r.stderr and "Traceback" not in r.stderr

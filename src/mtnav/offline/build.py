@@ -18,6 +18,7 @@ from pathlib import Path
 import numpy as np
 
 from mtnav.constants import ITHOR_SCENES, ROBOTHOR_TRAIN, ROBOTHOR_VAL, ROOM_TYPES, room_type_of, scenes_for_split
+from mtnav.fileio import exclusive_lock, remove_stale_temps
 from mtnav.offline.compact import CompactFeatures, CompactStore
 from mtnav.offline.episodes import draw_episodes, write_episodes
 from mtnav.offline.graph import build_state_space
@@ -32,6 +33,7 @@ from mtnav.perception.features import FeatureTables, scene_salt
 from mtnav.perception.hashing import stable_seed
 from mtnav.perception.noise import NoiseModel
 from mtnav.perception.perceive import perceive
+from mtnav.processes import die_with_parent
 from mtnav.world.scene import Scene
 
 SOURCES = ("thor", "procedural", "live")
@@ -66,10 +68,14 @@ class BuildOptions:
     def __post_init__(self) -> None:
         if self.source not in SOURCES:
             raise ValueError(f"--source: unknown source {self.source!r}; choose one of {', '.join(SOURCES)}")
+        if self.seed < 0:
+            raise ValueError(f"--seed must be >= 0, got {self.seed}")
         if self.episodes_per_scene < 0:
             raise ValueError("--episodes-per-scene must be >= 0")
         if self.count < 1:
             raise ValueError("--count must be >= 1")
+        if self.workers is not None and self.workers < 1:
+            raise ValueError(f"--workers must be >= 1, got {self.workers}")
 
 
 @dataclass
@@ -161,7 +167,11 @@ def build_one(name: str, root: Path, opts: BuildOptions, reachable: dict | None,
 _WORKER: dict = {}
 
 
-def _worker_init(root: str, opts: BuildOptions) -> None:
+def _worker_init(root: str, opts: BuildOptions, owner: int | None = None) -> None:
+    """Load what every scene needs; in a pool worker (``owner`` = the building process) also arrange to exit
+    when the build dies, so a killed build leaves no workers behind."""
+    if owner is not None:
+        die_with_parent(owner)
     _WORKER["root"] = Path(root)
     _WORKER["opts"] = opts
     _WORKER["reachable"] = _read_reachable(opts)
@@ -216,15 +226,35 @@ def _prepare_root(root: Path, opts: BuildOptions, names: list[str]) -> None:
 
 
 def build_dataset(root: str | Path, opts: BuildOptions | None = None, progress: bool = False) -> BuildReport:
-    """Build (or finish building) a dataset at ``root``; complete scenes are skipped."""
+    """Build (or finish building) a dataset at ``root``; complete scenes are skipped.
+
+    The build holds an exclusive lock on ``root``: a second build of the same folder waits for the first, so the
+    two never overwrite each other's manifest. Under the lock, temporary files that a killed build left are
+    removed (no writer can own them then).
+    """
     opts = opts or BuildOptions()
     root = Path(root)
+    if root.exists() and not root.is_dir():
+        raise ValueError(f"--out {root}: is a file, not a dataset folder")
     t0 = time.perf_counter()
     names = resolve_scenes(opts)
-    if opts.source == "live":
-        from mtnav.offline.build_live import build_live
+    root.mkdir(parents=True, exist_ok=True)
+    with exclusive_lock(root, "another build"):
+        _remove_temps(root)
+        if opts.source == "live":
+            from mtnav.offline.build_live import build_live
 
-        return build_live(root, opts, names, progress)
+            return build_live(root, opts, names, progress)
+        return _build_locked(root, opts, names, progress, t0)
+
+
+def _remove_temps(root: Path) -> int:
+    """Temporary files of killed writers in the root, its episode folder and its scene folders."""
+    folders = [root] + [p for p in root.iterdir() if p.is_dir()]
+    return sum(remove_stale_temps(f) for f in folders)
+
+
+def _build_locked(root: Path, opts: BuildOptions, names: list[str], progress: bool, t0: float) -> BuildReport:
     _prepare_root(root, opts, names)
     todo = [n for n in names if not _is_complete(root, n)]
     skipped = [n for n in names if n not in todo]
@@ -239,7 +269,7 @@ def build_dataset(root: str | Path, opts: BuildOptions | None = None, progress: 
     else:
         ctx = get_context("forkserver")
         with ProcessPoolExecutor(workers, mp_context=ctx, initializer=_worker_init,
-                                 initargs=(str(root), opts)) as pool:
+                                 initargs=(str(root), opts, os.getpid())) as pool:
             futures = {pool.submit(_worker_build, n): n for n in todo}
             for fut in as_completed(futures):
                 try:

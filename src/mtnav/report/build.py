@@ -27,6 +27,7 @@ from typing import Any
 from mtnav.experiments.runner import Job, eval_path, preflight, recorded_path, run_dir, run_job
 from mtnav.experiments.spec import Budget, ExperimentError, load_budget, load_experiment
 from mtnav.fileio import atomic_write_text
+from mtnav.processes import die_with_parent
 from mtnav.report.markdown import table_markdown
 from mtnav.report.tables import Cell, Table, all_tables
 
@@ -96,7 +97,8 @@ def run_jobs(budget: Budget, out: Path, todo: list[tuple[Job, str]], jobs: int, 
                 failures.append(f"{a[0]} seed {a[1]}: {type(e).__name__}: {e}")
                 log(f"FAILED {failures[-1]}")
         return done, failures
-    with ProcessPoolExecutor(max_workers=jobs, mp_context=get_context("spawn")) as pool:
+    with ProcessPoolExecutor(max_workers=jobs, mp_context=get_context("spawn"), initializer=die_with_parent,
+                             initargs=(os.getpid(),)) as pool:  # a killed report takes its jobs with it
         futures = {pool.submit(run_job, *a): a for a in args}
         for fut in as_completed(futures):
             a = futures[fut]
