@@ -88,6 +88,18 @@ def test_unexpected_keys_and_non_state_dicts_are_refused(tmp_path, weights):
         load_resnet18(junk)
     with pytest.raises(FileNotFoundError, match="nothing.pth"):
         load_resnet18(tmp_path / "nothing.pth")
+    code = tmp_path / "code.pth"
+    torch.save({"conv1.weight": _RunsCode()}, code)
+    with pytest.raises(ValueError, match=r"code\.pth: .*posix\.system") as e:
+        load_resnet18(code)
+    assert "weights_only=False" not in str(e.value) and "succeed" not in str(e.value)
+
+
+class _RunsCode:
+    def __reduce__(self):
+        import os
+
+        return (os.system, ("true",))
 
 
 def test_preprocessing_matches_pil_bilinear_within_a_grey_level():

@@ -90,3 +90,32 @@ def test_weights_that_do_not_fit_the_config_are_refused(tmp_path) -> None:
     torch.save(payload, path)
     with pytest.raises(CheckpointError, match="m.pt: weights do not fit"):
         load_checkpoint(path)
+
+
+@pytest.mark.parametrize("value", [float("nan"), float("inf")])
+def test_weights_with_non_finite_values_are_refused(tmp_path, value) -> None:
+    """A diverged run's weights evaluate to SR 0 without a word; the loader names the file and a tensor."""
+    path = save_checkpoint(tmp_path / "m.pt", build_policy(preset_config("small")))
+    payload = torch.load(path, weights_only=True)
+    name = sorted(payload["state_dict"])[3]
+    payload["state_dict"][name].view(-1)[0] = value
+    torch.save(payload, path)
+    with pytest.raises(CheckpointError, match=rf"m.pt: weights hold non-finite values .*{name}"):
+        load_checkpoint(path)
+
+
+class _Payload:
+    def __reduce__(self):
+        import os
+
+        return (os.system, ("true",))
+
+
+def test_a_file_holding_code_is_refused_without_torchs_advice_to_unsafely_retry(tmp_path) -> None:
+    path = tmp_path / "evil.pt"
+    torch.save({"format": "mtnav-model", "x": _Payload()}, path)
+    with pytest.raises(CheckpointError) as e:
+        load_checkpoint(path)
+    msg = str(e.value)
+    assert "evil.pt" in msg and "posix.system" in msg
+    assert "weights_only" not in msg and "succeed" not in msg and "\n" not in msg

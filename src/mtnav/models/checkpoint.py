@@ -3,7 +3,8 @@
 The file is a ``torch.save`` of plain data — format tag, version, the config as a dict, the state dict and an
 ``extra`` dict for the caller (step counts, optimizer state: tensors and plain values only) — and is read back
 with ``torch.load(weights_only=True)``, which refuses to run code from a file. Writes are atomic. A file that is
-not such a checkpoint is refused with a message naming it.
+not such a checkpoint is refused with a message naming it, and so is one whose weights hold NaN or inf (a run
+that diverged, a damaged file): such a model acts on garbage and would score 0 without a word.
 """
 
 from __future__ import annotations
@@ -15,7 +16,7 @@ import torch
 from torch import nn
 
 from mtnav.constants import NUM_CLASSES
-from mtnav.fileio import atomic_path
+from mtnav.fileio import atomic_path, load_refusal
 from mtnav.models.config import ModelConfig
 from mtnav.models.policy import build_policy
 
@@ -51,7 +52,7 @@ def read_checkpoint(path: str | Path) -> dict[str, Any]:
     try:
         payload = torch.load(path, map_location="cpu", weights_only=True)
     except Exception as e:  # torch raises many kinds for a damaged file (zip, pickle, EOF, runtime)
-        raise CheckpointError(f"{path}: not a readable mtnav model checkpoint ({type(e).__name__}: {e})") from None
+        raise CheckpointError(f"{path}: not a readable mtnav model checkpoint ({load_refusal(e)})") from None
     if not isinstance(payload, dict) or payload.get("format") != FORMAT:
         raise CheckpointError(f"{path}: not an mtnav model checkpoint (no format tag {FORMAT!r})")
     if payload.get("version") != VERSION:
@@ -59,7 +60,17 @@ def read_checkpoint(path: str | Path) -> dict[str, Any]:
     for key in ("config", "state_dict"):
         if not isinstance(payload.get(key), dict):
             raise CheckpointError(f"{path}: checkpoint lacks its {key!r}")
+    bad = non_finite(payload["state_dict"])
+    if bad:
+        raise CheckpointError(f"{path}: weights hold non-finite values (NaN or inf) in {len(bad)} tensor(s), e.g. "
+                              f"{bad[0]!r}: the run that wrote it diverged or the file is damaged")
     return payload
+
+
+def non_finite(state_dict: dict[str, Any]) -> list[str]:
+    """Names of the floating-point tensors of a state dict that hold NaN or inf."""
+    return [k for k, t in state_dict.items()
+            if isinstance(t, torch.Tensor) and t.is_floating_point() and not bool(torch.isfinite(t).all())]
 
 
 def load_checkpoint(path: str | Path) -> tuple[nn.Module, dict[str, Any]]:

@@ -21,6 +21,8 @@ import torch
 from torch import nn
 from torch.nn import functional as F
 
+from mtnav.fileio import load_refusal
+
 INPUT_SIZE = 224
 IMAGENET_MEAN = (0.485, 0.456, 0.406)
 IMAGENET_STD = (0.229, 0.224, 0.225)
@@ -86,7 +88,8 @@ def load_resnet18(path: str | Path) -> ResNet18:
     except FileNotFoundError:
         raise FileNotFoundError(f"{path}: no such ResNet-18 weight file") from None
     except Exception as e:  # torch raises several types for a file that is not a weights-only checkpoint
-        raise ValueError(f"{path}: not a torch weights file that loads with weights_only=True ({e})") from None
+        raise ValueError(f"{path}: not a torch weights file that loads with weights_only=True "
+                         f"({load_refusal(e)})") from None
     if not isinstance(state, dict) or not all(isinstance(v, torch.Tensor) for v in state.values()):
         raise ValueError(f"{path}: expected a state_dict (parameter name -> tensor), got {type(state).__name__}; "
                          "save the network's state_dict(), not a training checkpoint")
