@@ -127,3 +127,39 @@ def test_precision_option_is_checked(test_dataset):
     with pytest.raises(TrainConfigError, match="precision=bf16' is for the batched trainers"):
         _cfg(test_dataset, "trainer=a3c", "precision=bf16")
     assert train_config("paper").precision == "auto" and train_config("paper").num_envs == 128
+
+
+def _steps(path):
+    import json
+
+    return [json.loads(line)["step"] for line in path.read_text().splitlines()]
+
+
+def test_resume_cuts_the_logs_back_to_the_checkpoint(test_dataset, tmp_path):
+    """Killed after logging past its last checkpoint, a resumed run logged those steps again: each step once."""
+    run = tmp_path / "run"
+    cfg = _cfg(test_dataset, "total_steps=320", "ckpt_interval=160", "keep_last=10", "val_interval=160")
+    train(cfg, run)
+    assert _steps(run / "metrics" / "train.jsonl") == [80, 160, 240, 320]
+    (run / "checkpoints" / "ckpt-000000000320.pt").unlink()  # as if killed before the last checkpoint
+    with open(run / "metrics" / "train.jsonl", "a") as f:
+        f.write('{"step": 400, "fps"')  # and in the middle of a line
+    train(cfg, run, resume=True)
+    assert _steps(run / "metrics" / "train.jsonl") == [80, 160, 240, 320]
+    assert _steps(run / "metrics" / "val.jsonl") == [160, 320]
+
+
+def test_resume_falls_back_to_the_newest_intact_checkpoint(test_dataset, tmp_path):
+    run = tmp_path / "run"
+    cfg = _cfg(test_dataset, "total_steps=320", "ckpt_interval=160", "keep_last=10")
+    full = train(cfg, run)
+    last = run / "checkpoints" / "ckpt-000000000320.pt"
+    data = last.read_bytes()
+    last.write_bytes(data[: len(data) // 3])
+    (run / "checkpoints" / ".ckpt-000000000320.pt.ab12cd34.tmp").write_bytes(data[:100])  # a killed write
+    with pytest.warns(UserWarning, match=r"ckpt-000000000320\.pt: unreadable .*resuming from ckpt-000000000160"):
+        resumed = train(cfg, run, resume=True)
+    assert resumed["steps"] == 320 and resumed["param_digest"] == full["param_digest"]  # CPU resume is exact
+    names = sorted(p.name for p in (run / "checkpoints").iterdir())
+    assert names == ["best.pt", "ckpt-000000000160.pt", "ckpt-000000000320.pt", "ckpt-000000000320.pt.broken"]
+    assert _steps(run / "metrics" / "train.jsonl") == [80, 160, 240, 320]

@@ -101,3 +101,49 @@ def test_only_the_train_bench_takes_options(capsys):
 
     assert main(["bench", "env", "precision=fp32"]) == 2
     assert "only `mtnav bench train` takes key=value options" in capsys.readouterr().err
+
+
+def test_run_folder_errors_are_one_line_and_come_before_anything_is_written(tmp_path, capsys, test_dataset):
+    from mtnav.cli.main import main
+
+    afile = tmp_path / "afile"
+    afile.write_text("x")
+    with pytest.raises(NotADirectoryError, match="afile: is a file"):
+        resolve_run(train_config("quick"), afile, resume=False)
+    base = ["train", "quick", f"data={test_dataset}", "total_steps=80", "progress=false"]
+    assert main([*base, "--run-dir", str(afile)]) == 2
+    assert "is a file, not a run folder" in capsys.readouterr().err
+    run = tmp_path / "run"
+    write_config(run / "config.yaml", train_config("quick"))
+    assert main([*base, "--run-dir", str(run)]) == 2
+    err = capsys.readouterr().err
+    assert "already holds a run; add --resume" in err and "Traceback" not in err
+    assert main([*base, "seed=-1", "--run-dir", str(tmp_path / "neg")]) == 2
+    assert "'seed' must be in 0 .. 2**31 - 1, got -1" in capsys.readouterr().err
+    import torch
+
+    if not torch.cuda.is_available():
+        assert main([*base, "device=cuda", "--run-dir", str(tmp_path / "gpu")]) == 2
+        assert "device=cuda, but torch sees no CUDA device" in capsys.readouterr().err
+        assert not (tmp_path / "gpu").exists()  # refused before a run folder was made
+    with pytest.raises(TrainConfigError, match="trainer=a3c runs on the CPU"):
+        train_config("quick", ["trainer=a3c", "device=cuda"])
+
+
+def test_resume_takes_the_runs_own_data_and_options_may_follow_the_flags(tmp_path, monkeypatch, capsys,
+                                                                        test_dataset):
+    """``train quick --run-dir R --resume`` used the preset's data=data/ithor instead of the run's; and key=value
+    items after a flag were refused by argparse."""
+    from mtnav.cli.main import main
+
+    run = tmp_path / "run"
+    tiny = ["num_envs=4", "rollout=10", "val_episodes=1", "val_envs=2", "lstm_hidden=32", "fusion_channels=4"]
+    assert main(["train", "quick", *tiny, "--run-dir", str(run), f"data={test_dataset}", "total_steps=40",
+                 "progress=false", "threads=1"]) == 0
+    monkeypatch.chdir(tmp_path)  # no data/ithor here
+    capsys.readouterr()
+    assert main(["train", "quick", *tiny, "--run-dir", str(run), "--resume", "total_steps=80"]) == 0
+    assert "trained 80 steps" in capsys.readouterr().out
+    with pytest.raises(SystemExit):  # a stray flag is still argparse's error
+        main(["train", "quick", "--run-dir", str(run), "--resume", "--bogus"])
+    assert "unrecognized arguments: --bogus" in capsys.readouterr().err

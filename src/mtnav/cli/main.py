@@ -31,6 +31,11 @@ class UserError(Exception):
     """An error caused by the user's input; printed as one line, exit status 2."""
 
 
+# The commands' key=value lists. argparse fills a positional list only before the first flag, so items given
+# after one (``train quick --run-dir R total_steps=N``) arrive as unrecognised; they are appended here instead.
+KEY_VALUE_ARGS: tuple[str, ...] = ("overrides", "options")
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(
         prog="mtnav",
@@ -57,7 +62,13 @@ def _version() -> str:
 
 def main(argv: Sequence[str] | None = None) -> int:
     parser = build_parser()
-    args = parser.parse_args(argv)
+    args, extra = parser.parse_known_args(argv)
+    if extra:
+        target = next((n for n in KEY_VALUE_ARGS if isinstance(getattr(args, n, None), list)), None)
+        stray = [e for e in extra if target is None or e.startswith("-") or "=" not in e]
+        if stray:
+            parser.error(f"unrecognized arguments: {' '.join(stray)}")
+        getattr(args, target).extend(extra)
     if not getattr(args, "func", None):
         parser.print_help()
         return 1
@@ -69,7 +80,8 @@ def main(argv: Sequence[str] | None = None) -> int:
     except BrokenPipeError:  # output piped into head & co.
         sys.stdout = open(os.devnull, "w")
         return 0
-    except (UserError, FileNotFoundError, ValueError, KeyError, PermissionError, IsADirectoryError) as e:
+    except (UserError, FileNotFoundError, FileExistsError, NotADirectoryError, ValueError, KeyError,
+            PermissionError, IsADirectoryError) as e:
         if os.environ.get("MTNAV_DEBUG"):
             raise
         msg = e.args[0] if isinstance(e, KeyError) and e.args else e

@@ -15,6 +15,7 @@ schedule's clock is the shared episode counter, so C counts episodes over all wo
 
 from __future__ import annotations
 
+import os
 import queue
 import time
 import traceback
@@ -35,7 +36,8 @@ from mtnav.train.common import EpisodeStats, RunLogger, TrainingError, Validator
 from mtnav.train.config import TrainConfig
 from mtnav.train.envs import SeenGoalsProvider, class_embeddings, observation_tensors, open_dataset, reward_config
 from mtnav.train.losses import a2c_loss
-from mtnav.train.state import latest_checkpoint, load_train_state, save_best, save_train_state
+from mtnav.processes import die_with_parent
+from mtnav.train.state import load_latest_train_state, save_best, save_train_state
 from mtnav.train.storage import gae
 
 POLL_S = 0.2
@@ -63,7 +65,9 @@ def shared_optimizer(model: nn.Module, state: list[dict[str, torch.Tensor]], cfg
 
 
 def _worker(rank: int, cfg: TrainConfig, shared: nn.Module, adam_state: list, counters: Any, lock: Any,
-            stop: Any, reports: Any) -> None:
+            stop: Any, reports: Any, owner: int | None = None) -> None:
+    if owner is not None:  # nobody would ever set ``stop`` after a kill -9 of the trainer: go with it
+        die_with_parent(owner)
     try:
         _work(rank, cfg, shared, adam_state, counters, lock, stop, reports)
     except BaseException:  # noqa: BLE001 — any failure must reach the parent, which stops the run
@@ -150,8 +154,6 @@ class A3CTrainer:
     """``A3CTrainer(cfg, run_dir).train()``: ``cfg.workers`` processes on one shared model."""
 
     def __init__(self, cfg: TrainConfig, run_dir: Path | None = None, resume: bool = False) -> None:
-        if cfg.device not in ("auto", "cpu"):
-            raise TrainingError("trainer=a3c runs on the CPU (its workers share memory); set device=cpu")
         self.cfg, self.run_dir = cfg, run_dir
         torch.manual_seed(cfg.seed)
         self.model_cfg = cfg.model_config()
@@ -168,7 +170,7 @@ class A3CTrainer:
             self._resume()
         self.dataset = open_dataset(cfg.data)
         self.validator = Validator(self.dataset, cfg, cfg.seed) if run_dir is not None else None
-        self.logger = RunLogger(run_dir, cfg, int(self.counters[0]))
+        self.logger = RunLogger(run_dir, cfg, int(self.counters[0]), resume=resume)
         self.stats = EpisodeStats()
 
     @property
@@ -189,7 +191,7 @@ class A3CTrainer:
         reports = self.ctx.Queue()
         procs = [self.ctx.Process(target=_worker, name=f"a3c-worker-{k}", daemon=True,
                                   args=(k, self.cfg, self.model, self.adam_state, self.counters, self.lock, stop,
-                                        reports))
+                                        reports, os.getpid()))
                  for k in range(self.cfg.workers)]
         for p in procs:
             p.start()
@@ -301,10 +303,10 @@ class A3CTrainer:
 
     def _resume(self) -> None:
         """Weights, Adam moments (copied into the shared tensors) and counters; A3C is not bit-reproducible."""
-        path = latest_checkpoint(self.run_dir / "checkpoints") if self.run_dir else None
-        if path is None:
+        found = load_latest_train_state(self.run_dir / "checkpoints") if self.run_dir else None
+        if found is None:
             return
-        payload = load_train_state(path)
+        path, payload = found
         extra = payload["extra"]
         try:
             self.model.load_state_dict(payload["state_dict"])

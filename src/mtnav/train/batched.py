@@ -37,8 +37,7 @@ from mtnav.train.config import TrainConfig
 from mtnav.train.envs import make_train_env, observation_tensors, open_dataset, train_scenes
 from mtnav.train.losses import LossParts, a2c_loss, action_stats, ppo_loss
 from mtnav.train.state import (
-    env_state, latest_checkpoint, load_train_state, rng_state, save_best, save_train_state, set_env_state,
-    set_rng_state,
+    env_state, load_latest_train_state, rng_state, save_best, save_train_state, set_env_state, set_rng_state,
 )
 from mtnav.train.storage import RolloutStorage
 
@@ -100,7 +99,7 @@ class BatchedTrainer:
         if resume:
             self._resume()
         self.validator = Validator(self.dataset, cfg, cfg.seed) if self.is_main and run_dir is not None else None
-        self.logger = RunLogger(run_dir, cfg, self.steps, enabled=self.is_main)
+        self.logger = RunLogger(run_dir, cfg, self.steps, enabled=self.is_main, resume=resume)
 
     # --------------------------------------------------------------------------------------------- helpers
     def _sum(self, value: float) -> int:
@@ -306,10 +305,10 @@ class BatchedTrainer:
     def _resume(self) -> None:
         if self.run_dir is None:
             raise ValueError("resume needs a run folder")
-        path = latest_checkpoint(self.run_dir / "checkpoints")
-        if path is None:
+        found = load_latest_train_state(self.run_dir / "checkpoints")
+        if found is None:
             return  # killed before its first checkpoint: start from scratch
-        payload = load_train_state(path)
+        path, payload = found
         extra = payload["extra"]
         try:
             self.policy.load_state_dict(payload["state_dict"])

@@ -26,7 +26,7 @@ from mtnav.env.rewards import RewardConfig
 from mtnav.env.scenes import SceneProvider
 from mtnav.env.vector import VectorObjectNavEnv
 from mtnav.fileio import atomic_write_text
-from mtnav.train.config import TrainConfig
+from mtnav.train.config import TrainConfig, TrainConfigError
 
 TRAIN_METRICS = ("success", "spl", "reward", "ep_length")
 MA_METRICS = ("ssr", "nsnpl", "rep", "cp")
@@ -38,8 +38,9 @@ class TrainingError(RuntimeError):
 
 
 def pick_device(name: str) -> torch.device:
+    """The torch device of the training option ``device``; ``cuda`` without a GPU is a bad option, not a crash."""
     if name == "cuda" and not torch.cuda.is_available():
-        raise TrainingError("training option device=cuda, but torch sees no CUDA device")
+        raise TrainConfigError("training option device=cuda, but torch sees no CUDA device (use device=cpu or auto)")
     if name == "auto":
         return torch.device("cuda" if torch.cuda.is_available() else "cpu")
     return torch.device(name)
@@ -124,10 +125,38 @@ class EpisodeStats:
         return out
 
 
-class RunLogger:
-    """TensorBoard scalars, one JSON line per log in ``metrics/``, and the progress bar (rank 0 only)."""
+def trim_logs(metrics_dir: Path, step: int) -> int:
+    """Drop the lines of ``metrics/*.jsonl`` logged after ``step``, and any line a kill cut short.
 
-    def __init__(self, run_dir: Path | None, cfg: TrainConfig, start_step: int = 0, enabled: bool = True) -> None:
+    A resumed run continues from its checkpoint's step and logs the steps after it again; without this the logs
+    would hold those steps twice, with different values. Returns how many lines were dropped.
+    """
+    dropped = 0
+    for path in sorted(metrics_dir.glob("*.jsonl")):
+        lines = path.read_text().splitlines()
+        keep = []
+        for line in lines:
+            try:
+                rec = json.loads(line)
+            except json.JSONDecodeError:
+                continue
+            if isinstance(rec, dict) and isinstance(rec.get("step"), int) and rec["step"] <= step:
+                keep.append(line)
+        if len(keep) != len(lines):
+            dropped += len(lines) - len(keep)
+            atomic_write_text(path, "".join(f"{line}\n" for line in keep))
+    return dropped
+
+
+class RunLogger:
+    """TensorBoard scalars, one JSON line per log in ``metrics/``, and the progress bar (rank 0 only).
+
+    ``resume``: the run continues from a checkpoint at ``start_step``; what was logged after it is dropped (from
+    the JSONL logs here, from TensorBoard by its ``purge_step``), so every step is logged once.
+    """
+
+    def __init__(self, run_dir: Path | None, cfg: TrainConfig, start_step: int = 0, enabled: bool = True,
+                 resume: bool = False) -> None:
         self.enabled = enabled and run_dir is not None
         self.writer = None
         self.bar = None
@@ -137,7 +166,10 @@ class RunLogger:
 
         self.metrics_dir = run_dir / "metrics"
         self.metrics_dir.mkdir(parents=True, exist_ok=True)
-        self.writer = SummaryWriter(str(run_dir / "tb"), purge_step=start_step + 1 if start_step else None)
+        if resume:
+            trim_logs(self.metrics_dir, start_step)
+        purge = start_step + 1 if start_step or resume else None
+        self.writer = SummaryWriter(str(run_dir / "tb"), purge_step=purge)
         total = cfg.total_steps or None
         if cfg.progress:
             from tqdm import tqdm

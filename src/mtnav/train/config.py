@@ -91,6 +91,10 @@ class TrainConfig:
                                    "A3C trainer runs in float32, as the paper's")
         if self.device not in DEVICES:
             raise TrainConfigError(f"training option 'device' is {self.device!r}; choose one of {', '.join(DEVICES)}")
+        if self.trainer == "a3c" and self.device == "cuda":
+            raise TrainConfigError("trainer=a3c runs on the CPU (its workers share memory); set device=cpu")
+        if not 0 <= self.seed < 2**31:  # numpy's global seed is 0 .. 2**32 - 1, and each rank adds its rank
+            raise TrainConfigError(f"training option 'seed' must be in 0 .. 2**31 - 1, got {self.seed}")
         for name in ("num_envs", "rollout", "workers", "a3c_rollout", "ppo_epochs", "ppo_minibatches", "val_episodes", "val_envs",
                      "keep_last", "log_interval"):
             if getattr(self, name) < 1:

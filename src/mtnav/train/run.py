@@ -24,11 +24,17 @@ RESUMABLE_CHANGES = ("total_steps", "total_episodes", "val_interval", "val_episo
 
 def resolve_run(cfg: TrainConfig, run_dir: str | Path | None, resume: bool, changed: dict[str, Any] | None = None,
                 root: str | Path = "runs") -> tuple[TrainConfig, Path]:
-    """The run's config and folder: a new folder, or the resumed one with its own config (plus allowed changes)."""
+    """The run's config and folder: a new folder, or the resumed one with its own config (plus allowed changes).
+
+    A resumed run takes its saved config, ``data`` included, so ``--resume`` needs no options repeated.
+    """
+    if run_dir is not None and Path(run_dir).exists() and not Path(run_dir).is_dir():
+        raise NotADirectoryError(f"--run-dir {run_dir}: is a file, not a run folder")
     if not resume:
         path = Path(run_dir) if run_dir is not None else new_run_dir(cfg, root)
         if (path / "config.yaml").exists():
-            raise FileExistsError(f"--run-dir {path}: already holds a run; add --resume to continue it")
+            raise FileExistsError(f"--run-dir {path}: already holds a run; add --resume to continue it, or give "
+                                  "another --run-dir")
         return cfg, path
     path = Path(run_dir) if run_dir is not None else latest_run_dir(cfg, root)
     saved = read_config(path / "config.yaml")
@@ -58,6 +64,8 @@ def _resolve_on_rank0(cfg: TrainConfig, run_dir: str | Path | None, resume: bool
     if rank0:
         try:
             cfg, folder = resolve_run(cfg, run_dir, resume, changed)
+            if resume:  # the run's own config, read just now; before its config.yaml is rewritten
+                check_run_options(cfg)
             for sub in ("checkpoints", "tb", "metrics"):
                 (folder / sub).mkdir(parents=True, exist_ok=True)
             write_config(folder / "config.yaml", cfg)
@@ -71,12 +79,20 @@ def _resolve_on_rank0(cfg: TrainConfig, run_dir: str | Path | None, resume: bool
     return TrainConfig.from_dict(box[0]), Path(box[1])
 
 
+def check_run_options(cfg: TrainConfig) -> None:
+    """What the config cannot know by itself: the dataset exists and the device is there."""
+    from mtnav.train.common import pick_device
+    from mtnav.train.envs import open_dataset
+
+    open_dataset(cfg.data)
+    pick_device(cfg.device)
+
+
 def train(cfg: TrainConfig, run_dir: str | Path | None = None, resume: bool = False,
           changed: dict[str, Any] | None = None, write: bool = True) -> dict[str, Any]:
     """Train ``cfg``; ``write=False`` keeps everything in memory (no run folder)."""
-    from mtnav.train.envs import open_dataset
-
-    open_dataset(cfg.data)  # a missing dataset is refused before any run folder is made
+    if not resume:  # a missing dataset or device is refused before any run folder is made (a resumed run's
+        check_run_options(cfg)  # own config, with its data=, is checked once it is read)
     started_dist = _init_distributed(cfg)
     try:
         folder: Path | None = None

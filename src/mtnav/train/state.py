@@ -14,6 +14,7 @@ from __future__ import annotations
 
 import random
 import re
+import warnings
 from pathlib import Path
 from typing import Any
 
@@ -23,11 +24,13 @@ from torch import nn
 
 from mtnav.env.episodes import EpisodeSpec
 from mtnav.env.memory import AgentMemory
+from mtnav.fileio import remove_stale_temps
 from mtnav.models.checkpoint import CheckpointError, read_checkpoint, save_checkpoint
 
 TRAIN_KIND = "mtnav-train-state"
 CKPT_RE = re.compile(r"^ckpt-(\d+)\.pt$")
 BEST = "best.pt"
+BROKEN_SUFFIX = ".broken"  # an unreadable checkpoint set aside by resume (no longer matches CKPT_RE)
 # Env attributes that are rebuilt from the dataset and config, never part of the snapshot.
 _ENV_STATIC = {"config", "provider", "bank", "train_scenes", "single_observation_space", "single_action_space",
                "observation_space", "action_space", "_embeddings", "_episodes", "num_envs", "render_mode",
@@ -142,6 +145,29 @@ def load_train_state(path: Path) -> dict[str, Any]:
     return payload
 
 
-def latest_checkpoint(folder: Path) -> Path | None:
+def load_latest_train_state(folder: Path) -> tuple[Path, dict[str, Any]] | None:
+    """The newest checkpoint of ``folder`` that reads, and its payload; None when there is none at all.
+
+    A newer one that does not read (cut short by a kill outside the atomic write, damaged, refused) is renamed to
+    ``<name>.broken`` with a warning once an older one reads, so the run resumes from the last intact state and
+    neither a later resume nor ``keep_last`` takes the broken file for a checkpoint. When none reads, nothing is
+    renamed and the error lists them all. Temporary files of a killed write are removed first.
+    """
+    remove_stale_temps(folder)
     files = checkpoint_files(folder)
-    return files[-1][1] if files else None
+    refused: list[tuple[Path, str]] = []
+    for _, path in reversed(files):
+        try:
+            payload = load_train_state(path)
+        except CheckpointError as e:
+            refused.append((path, str(e).removeprefix(f"{path}: ")))
+            continue
+        for bad, why in refused:
+            bad.rename(bad.with_name(bad.name + BROKEN_SUFFIX))
+            warnings.warn(f"{bad}: unreadable ({why}); set aside as {bad.name}{BROKEN_SUFFIX}, resuming from "
+                          f"{path.name}", stacklevel=2)
+        return path, payload
+    if refused:
+        raise CheckpointError(f"{folder}: no checkpoint reads, cannot resume: "
+                              + "; ".join(f"{p.name}: {why}" for p, why in refused))
+    return None
