@@ -4,7 +4,8 @@ Episodes come from the dataset's ``test_val_split`` lists, the first N of each r
 in file order. Entries that cannot be run faithfully are skipped *and counted* in the results (``skipped`` by
 reason, with examples), never run with another meaning: a scene the dataset does not have, a goal class no state
 of the scene can see, a start farther than the snap limit from every state. Starts made with an older simulator
-are snapped to the nearest state by the offline layer (``snapped`` counts them). Rewards are the base reward R_B only (the R_MA schedule is for training).
+are snapped to the nearest state by the offline layer (``snapped`` counts them). Rewards are the base reward R_B
+only (the R_MA schedule is for training).
 
 Episode wall time is the batch's step time (env and agent) shared equally by the episodes running in it.
 
