@@ -51,6 +51,8 @@ def parse_task_options(items: list[str]) -> dict:
 def run(args: argparse.Namespace) -> int:
     if args.num_envs < 1:
         raise ValueError(f"--num-envs must be >= 1, got {args.num_envs}")
+    if args.seed < 0:
+        raise ValueError(f"--seed must be >= 0, got {args.seed}")
     if args.threads < 0:
         raise ValueError(f"--threads must be >= 0, got {args.threads}")
     if args.agent not in ("random", "oracle"):  # a checkpoint: torch's threads matter
