@@ -1,4 +1,4 @@
-"""The command line starts without importing torch, and the preset lists it shows stay in sync with the code."""
+"""The command line starts without importing torch (the configs and presets it lists are torch-free)."""
 
 from __future__ import annotations
 
@@ -12,11 +12,13 @@ def test_help_does_not_import_torch():
     assert out == "False"
 
 
-def test_listed_presets_match_the_registries():
-    from mtnav.models.cli import PRESET_HELP
+def test_help_lists_the_presets_of_the_registries():
+    from mtnav.cli.main import build_parser
     from mtnav.models.presets import preset_names
-    from mtnav.train.cli import TRAIN_PRESET_HELP
     from mtnav.train.config import train_preset_names
 
-    assert PRESET_HELP.split(", ") == list(preset_names())
-    assert TRAIN_PRESET_HELP.split(", ") == list(train_preset_names())
+    parser = build_parser()
+    sub = next(a for a in parser._actions if a.dest == "command").choices
+    model_help = next(a for a in sub["model"]._actions if a.dest == "model_command").choices["summary"].format_help()
+    assert ", ".join(preset_names()) in " ".join(model_help.split())
+    assert ", ".join(train_preset_names()) in sub["train"].format_help()

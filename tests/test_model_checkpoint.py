@@ -8,7 +8,8 @@ import pytest
 import torch
 
 from mtnav.constants import TARGET_CLASSES
-from mtnav.models import build_policy, preset_config
+from mtnav.models import preset_config
+from mtnav.models.policy import build_policy
 from mtnav.models.checkpoint import CheckpointError, load_checkpoint, read_checkpoint, save_checkpoint
 from mtnav.models.observation import dummy_observation
 

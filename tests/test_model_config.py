@@ -114,3 +114,31 @@ def test_every_preset_builds_a_valid_config_and_round_trips_as_a_dict() -> None:
         assert ModelConfig.from_dict(cfg.to_dict()) == cfg
     with pytest.raises(ConfigError, match="unknown model option\\(s\\) 'colour'"):
         ModelConfig.from_dict({**ModelConfig().to_dict(), "colour": "red"})
+
+
+# The flat dict a checkpoint of the `paper` preset stored before each thinking declared its own options.
+PAPER_CHECKPOINT_CONFIG = {
+    "agent": "thinking", "thinkings": ["intuition", "search", "navigation", "exploration", "obstacle"], "mtc": True,
+    "rma": "early", "rma_episodes": 200000, "size": "paper", "intuition_channels": 64, "search_attention_dim": 512,
+    "search_heads": 8, "search_target_dim": 64, "search_conf_threshold": 0.6, "navigation_channels": 32,
+    "navigation_tcn_channels": 16, "target_hidden": 32, "exploration_channels": 32, "obstacle_channels": 32,
+    "mtc_hidden": 64, "fusion_channels": 64, "lstm_hidden": 512, "lstm_layers": 2, "critic_hidden": 64,
+    "dropout": 0.3, "egocentric_frame": "translation", "done_logit_scale": 0.58, "intuition_target": False,
+    "tamsa_norm": "softmax", "critic_relu": True, "zero_shot": False, "zs_split": "18/4", "embeddings": "",
+    "embedding_dim": 300,
+}
+
+
+def test_stored_flat_configs_load_and_the_thinkings_options_read_as_attributes() -> None:
+    cfg = ModelConfig.from_dict({**PAPER_CHECKPOINT_CONFIG, "tamsa_norm": "none", "intuition_target": True})
+    assert cfg == preset_config("paper", ["tamsa_norm=none", "intuition_target=true"])
+    assert cfg.tamsa_norm == "none" and cfg.intuition_target and cfg.search_heads == 8
+    assert set(cfg.to_dict()) == set(PAPER_CHECKPOINT_CONFIG)
+    assert ModelConfig.from_dict(PAPER_CHECKPOINT_CONFIG) == ModelConfig()
+    assert cfg.replace(tamsa_norm="softmax", lstm_hidden=64).to_dict() == {
+        **PAPER_CHECKPOINT_CONFIG, "intuition_target": True, "lstm_hidden": 64}
+    with pytest.raises(ConfigError, match="'tamsa_norm' is 'raw'; choose one of softmax, none"):
+        preset_config("mt", ["tamsa_norm=raw"])
+    with pytest.raises(AttributeError, match="no attribute or model option 'colour'"):
+        _ = cfg.colour
+

@@ -6,7 +6,8 @@ import pytest
 import torch
 
 from mtnav.constants import DONE
-from mtnav.models import ThinkingPolicy, build_policy, preset_config, preset_names
+from mtnav.models import preset_config, preset_names
+from mtnav.models.policy import ThinkingPolicy, build_policy
 from mtnav.models.baselines import RandomPolicy
 from mtnav.models.observation import dummy_observation
 from mtnav.models.summary import model_parts

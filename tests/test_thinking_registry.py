@@ -6,11 +6,15 @@ import pytest
 import torch
 from torch import nn
 
-from mtnav.models import build_policy, preset_config
+from mtnav.models import preset_config
+from mtnav.models.policy import build_policy
 from mtnav.models.observation import dummy_observation
+from mtnav.contracts import option_owner, thinking_spec
+from mtnav.models.config import ConfigError
 from mtnav.thinking import (
     PAPER_THINKINGS,
     InputSpec,
+    Option,
     Thinking,
     ThinkingEncoder,
     get_thinking,
@@ -50,9 +54,9 @@ def test_unknown_thinking_is_named() -> None:
 
 
 class CollisionEncoder(ThinkingEncoder):
-    def __init__(self) -> None:
-        super().__init__(4)
-        self.fc = nn.Linear(1, 4)
+    def __init__(self, channels: int = 4) -> None:
+        super().__init__(channels)
+        self.fc = nn.Linear(1, channels)
 
     def forward(self, obs: dict[str, torch.Tensor]) -> torch.Tensor:
         return tile(torch.relu(self.fc(obs["last_action_success"])))
@@ -61,12 +65,13 @@ class CollisionEncoder(ThinkingEncoder):
 @register_thinking
 class Collision(Thinking):
     name = "collision_test"
+    options = (Option("collision_test_channels", 4, "width of its encoder"),)
 
     def inputs(self, cfg):
         return (InputSpec("last_action_success", (1,)),)
 
     def build_encoder(self, cfg):
-        return CollisionEncoder()
+        return CollisionEncoder(cfg.collision_test_channels)
 
 
 def test_a_sixth_thinking_is_one_registration() -> None:
@@ -83,12 +88,48 @@ def test_a_sixth_thinking_is_one_registration() -> None:
         model(missing, model.initial_state(2))
 
 
+def test_each_thinking_owns_its_options() -> None:
+    owners = {"tamsa_norm": "navigation", "navigation_channels": "navigation", "intuition_target": "intuition",
+              "intuition_channels": "intuition", "search_heads": "search", "exploration_channels": "exploration",
+              "obstacle_channels": "obstacle", "collision_test_channels": "collision_test"}
+    assert {name: option_owner(name) for name in owners} == owners
+    assert option_owner("lstm_hidden") is None  # every model's, no thinking's
+    assert [o.name for o in thinking_spec("collision_test").options] == ["collision_test_channels"]
+
+
+def test_a_sixth_thinkings_options_are_model_options() -> None:
+    cfg = preset_config("small", ["thinkings=intuition,collision_test", "rma=off", "collision_test_channels=6"])
+    assert cfg.collision_test_channels == 6 and cfg.to_dict()["collision_test_channels"] == 6
+    assert build_policy(cfg).encoders["collision_test"].out_channels == 6
+    assert type(cfg).from_dict(cfg.to_dict()) == cfg
+    with pytest.raises(ConfigError, match="'collision_test_channels' must be positive"):
+        cfg.replace(collision_test_channels=0)
+    with pytest.raises(ConfigError, match="'collision_test_channels' belongs to thinking 'collision_test', which thinkings"):
+        preset_config("small", ["collision_test_channels=8"])
+    assert "collision_test_channels" not in preset_config("small").to_dict()  # other models do not carry it
+    with pytest.raises(ConfigError, match="'collision_test_channels' expects an integer"):
+        preset_config("small", ["collision_test_channels=wide"])
+
+
 def test_registration_refuses_a_clash_and_a_bad_reward_term() -> None:
     with pytest.raises(ValueError, match="already registered"):
 
         @register_thinking
         class Other(Thinking):  # noqa: F841
             name = "search"
+
+            def inputs(self, cfg):
+                return ()
+
+            def build_encoder(self, cfg):
+                return CollisionEncoder()
+
+    with pytest.raises(ValueError, match="option 'tamsa_norm' is already declared by thinking 'navigation'"):
+
+        @register_thinking
+        class Greedy(Thinking):  # noqa: F841
+            name = "greedy_test"
+            options = (Option("tamsa_norm", "none"),)
 
             def inputs(self, cfg):
                 return ()

@@ -1,8 +1,9 @@
 """Aggregating per-episode metrics: ALL and L ≥ 5, broken down per target class, scene and room type.
 
-Keys follow the field (AllenAct/Habitat/SAVN): ``success``, ``spl``, ``ep_length``, ``reward``, and the subset of
-long episodes under ``GreaterThan/5/<name>``; ours are ``ssr``, ``nsnpl``, ``rep`` (the appendix's formula), ``rep_path`` (revisits by moves only), ``cp`` and
-``episode_time``. Results written before ``rep_path`` existed aggregate to ``None`` for it.
+Keys are :mod:`mtnav.contracts.metrics`'s: the field's (AllenAct/Habitat/SAVN) ``success``, ``spl``, ``ep_length``,
+``reward``, the subset of long episodes under ``GreaterThan/5/<name>``, and ours, ``ssr``, ``nsnpl``, ``rep`` (the
+appendix's formula), ``rep_path`` (revisits by moves only), ``cp`` and ``episode_time``. Results written before
+``rep_path`` existed aggregate to ``None`` for it.
 Every rate is a fraction in [0, 1]. A figure with no episode to average (no long episode, no episode that saw its
 target for NSNPL) is ``None``, never 0, so it cannot pass for a measured value.
 """
@@ -12,12 +13,9 @@ from __future__ import annotations
 import math
 from collections.abc import Iterable, Sequence
 
-LONG_THRESHOLD = 5  # "L ≥ 5": episodes whose shortest path (nodes, Done included) is at least 5
-LONG_PREFIX = f"GreaterThan/{LONG_THRESHOLD}/"
-MEAN_KEYS: tuple[str, ...] = ("success", "spl", "ssr", "rep", "rep_path", "cp", "ep_length", "reward",
-                               "episode_time")
+from mtnav.contracts import LONG_THRESHOLD, MEAN_KEYS
+
 BREAKDOWNS: tuple[str, ...] = ("target", "scene", "room_type")
-PERCENT_KEYS: tuple[str, ...] = ("success", "spl", "ssr", "nsnpl", "rep", "rep_path", "cp")  # shown ×100 in tables
 
 
 def _mean(values: Sequence[float]) -> float | None:

@@ -16,7 +16,7 @@ import numpy as np
 from mtnav.constants import NUM_CLASSES
 from mtnav.env.scenes import SceneProvider, TaskScene
 from mtnav.offline.compact import shared_tables
-from mtnav.offline.store import OBJECT_DIM, RESNET_SHAPE
+from mtnav.contracts import DETECTION_ROW_DIM, RESNET_SHAPE
 
 
 class SceneBank:
@@ -63,7 +63,7 @@ class SceneBank:
         states = np.asarray(states, np.int64)
         b = len(states)
         if objects is None:
-            objects = np.empty((b, NUM_CLASSES, OBJECT_DIM), np.float32)
+            objects = np.empty((b, NUM_CLASSES, DETECTION_ROW_DIM), np.float32)
         if b == 0:
             return np.empty((0,) + RESNET_SHAPE, np.float32), objects
         scene = self.scene_of[states]

@@ -18,11 +18,10 @@ from dataclasses import dataclass
 import numpy as np
 
 from mtnav.constants import GRID_SIZE, ROTATION_STEP
+from mtnav.contracts import (
+    CELL_WIDTH, DEFAULT_HISTORY_CAPACITY, OBSTACLE_CAPACITY, POSE_WIDTH, TOMG_CAPACITY, TOMG_THRESHOLD, TOMG_WIDTH,
+)
 
-DEFAULT_HISTORY_CAPACITY = 201  # the field's longest episode (200 steps, living rooms) plus its start
-TOMG_WIDTH = 9
-POSE_WIDTH = 4
-CELL_WIDTH = 2
 _CELL_TOL = GRID_SIZE / 10  # two obstacle cells closer than this are the same cell
 
 # (dx, dz) of MoveAhead per rotation index (0, 45, ..., 315): 0 = +z, 90 = +x, diagonals move both.
@@ -39,10 +38,10 @@ class MemoryConfig:
     (100 was this project's earlier default).
     """
 
-    tomg_capacity: int = 27
-    tomg_threshold: float = 0.4
+    tomg_capacity: int = TOMG_CAPACITY
+    tomg_threshold: float = TOMG_THRESHOLD
     history_capacity: int = 0
-    obstacle_capacity: int = 32
+    obstacle_capacity: int = OBSTACLE_CAPACITY
 
     def __post_init__(self) -> None:
         for name in ("tomg_capacity", "obstacle_capacity"):

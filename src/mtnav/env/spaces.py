@@ -9,13 +9,9 @@ import numpy as np
 from gymnasium import spaces
 
 from mtnav.constants import HORIZONS, NUM_ACTIONS, NUM_CLASSES, ROTATIONS
-from mtnav.env.memory import CELL_WIDTH, TOMG_WIDTH, MemoryConfig
-from mtnav.offline.store import OBJECT_DIM, RESNET_SHAPE
+from mtnav.contracts import CELL_WIDTH, OBJECTS_SHAPE, POSE_WIDTH, RESNET_SHAPE, TOMG_WIDTH
+from mtnav.env.memory import MemoryConfig
 
-OBJECTS_SHAPE = (NUM_CLASSES, OBJECT_DIM + 1)  # 256 appearance, box/300 (4), confidence, target indicator
-TARGET_COL = OBJECT_DIM  # the target indicator's column (261)
-CONF_COL = OBJECT_DIM - 1  # the confidence column (260)
-BOX_COLS = slice(OBJECT_DIM - 5, OBJECT_DIM - 1)  # box/300 (256:260)
 _BIG = float(np.finfo(np.float32).max)  # features and positions are unbounded; finite bounds keep checkers quiet
 
 
@@ -40,7 +36,7 @@ def observation_space(memory: MemoryConfig, embedding_dim: int | None = None) ->
         "target": spaces.Discrete(NUM_CLASSES),
         "pose": _pose_box(None),
         "last_action_success": spaces.Box(0.0, 1.0, shape=(1,), dtype=np.float32),
-        "tomg": _pose_box(memory.tomg_capacity, leading=TOMG_WIDTH - 4),
+        "tomg": _pose_box(memory.tomg_capacity, leading=TOMG_WIDTH - POSE_WIDTH),
         "tomg_count": spaces.Discrete(memory.tomg_capacity + 1),
         "history": _pose_box(memory.history_rows),
         "history_count": spaces.Discrete(memory.history_rows + 1),

@@ -19,6 +19,7 @@ import gymnasium as gym
 import numpy as np
 
 from mtnav.constants import DONE, MOVE_AHEAD, NUM_ACTIONS, TARGET_CLASSES
+from mtnav.contracts import BOX_COLUMNS, CONFIDENCE_COLUMN, OBJECTS_SHAPE, TARGET_INDICATOR_COLUMN
 from mtnav.env.config import TaskConfig
 from mtnav.env.embeddings import embedding_table
 from mtnav.env.episodes import EpisodeSpec, check_episode, sample_training_episode
@@ -26,7 +27,7 @@ from mtnav.env.memory import AgentMemory
 from mtnav.env.metrics import NEVER, EpisodeRecord, episode_metrics
 from mtnav.env.rewards import total_reward
 from mtnav.env.scenes import SceneProvider, TaskScene
-from mtnav.env.spaces import BOX_COLS, CONF_COL, OBJECTS_SHAPE, TARGET_COL, action_space, observation_space
+from mtnav.env.spaces import action_space, observation_space
 from mtnav.env.transition import transition
 
 RESET_OPTIONS = ("episode", "scene", "start", "target", "training_episode")
@@ -182,8 +183,8 @@ class ObjectNavEnv(gym.Env):
         """The observation of ``state`` without the memories, and the target's box, confidence and pose."""
         data = self._scene.data
         objects = np.empty(OBJECTS_SHAPE, np.float32)
-        objects[:, :TARGET_COL] = data.object_matrix(state)[0]
-        objects[:, TARGET_COL] = self._target_column
+        objects[:, :TARGET_INDICATOR_COLUMN] = data.object_matrix(state)[0]
+        objects[:, TARGET_INDICATOR_COLUMN] = self._target_column
         pose = self._poses[state] - self._origin
         obs = {
             "image": data.resnet(state)[0],
@@ -195,7 +196,7 @@ class ObjectNavEnv(gym.Env):
         if self._embeddings is not None:
             obs["target_embedding"] = self._embeddings[self._target].copy()
         row = objects[self._target]
-        return obs, row[BOX_COLS], row[CONF_COL], pose  # conf stays float32, as batched
+        return obs, row[BOX_COLUMNS], row[CONFIDENCE_COLUMN], pose  # conf stays float32, as batched
 
     def _seen(self, state: int, conf: float) -> bool:
         return conf > self.config.seen_threshold or bool(self._vis_col[state])

@@ -24,7 +24,11 @@ from mtnav.offline.episodes import Episode, write_episodes
 from mtnav.offline.graph import build_state_space
 from mtnav.offline.scene_data import SceneData
 from mtnav.offline.writer import DenseArrays, write_scene
-from mtnav.offline.store import APPEARANCE_DIM, OBJECT_DIM, RESNET_SHAPE, as_states
+from mtnav.contracts import (
+    APPEARANCE_DIM, BOX_COLUMNS, CONFIDENCE_COLUMN, DETECTION_ROW_DIM, DETR_BOX_COLS, DETR_DIM, DETR_LABEL_COL,
+    DETR_SCORE_COL, RESNET_SHAPE,
+)
+from mtnav.offline.store import as_states
 
 CORRIDOR = np.array([[0.0, 0.0], [0.0, 0.25], [0.0, 0.5], [0.0, 0.75]])
 TOY_OBJECTS = ("Bowl|+00.00|+00.90|+01.00", "Sink|+00.00|+00.80|-00.50")
@@ -54,21 +58,21 @@ class ToyFeatures:
     def detr(self, state: int) -> np.ndarray:
         s = int(as_states(state, len(self))[0])
         cls = np.flatnonzero(self.confidence[s] > 0)
-        rows = np.zeros((len(cls), 264), np.float32)
+        rows = np.zeros((len(cls), DETR_DIM), np.float32)
         rows[:, :APPEARANCE_DIM] = ((cls + 1) / 100)[:, None]
-        rows[:, 256] = self.confidence[s, cls]
-        rows[:, 257] = cls + 1
-        rows[:, 260:264] = np.array(TOY_BOX, np.float32) * 300
+        rows[:, DETR_SCORE_COL] = self.confidence[s, cls]
+        rows[:, DETR_LABEL_COL] = cls + 1
+        rows[:, DETR_BOX_COLS] = np.array(TOY_BOX, np.float32) * 300
         return rows
 
     def object_matrix(self, states: int | np.ndarray) -> np.ndarray:
         idx = as_states(states, len(self))
         conf = self.confidence[idx]
-        out = np.zeros((len(idx), NUM_CLASSES, OBJECT_DIM), np.float32)
+        out = np.zeros((len(idx), NUM_CLASSES, DETECTION_ROW_DIM), np.float32)
         hit = conf > 0
         out[..., :APPEARANCE_DIM] = np.where(hit, (np.arange(NUM_CLASSES) + 1) / 100, 0)[..., None]
-        out[..., APPEARANCE_DIM:APPEARANCE_DIM + 4] = np.where(hit[..., None], np.array(TOY_BOX, np.float32), 0)
-        out[..., APPEARANCE_DIM + 4] = conf
+        out[..., BOX_COLUMNS] = np.where(hit[..., None], np.array(TOY_BOX, np.float32), 0)
+        out[..., CONFIDENCE_COLUMN] = conf
         return out
 
 

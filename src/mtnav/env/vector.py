@@ -28,6 +28,9 @@ from gymnasium.vector import AutoresetMode, VectorEnv
 from gymnasium.vector.utils import batch_space
 
 from mtnav.constants import DONE, MOVE_AHEAD, NUM_ACTIONS, TARGET_CLASSES
+from mtnav.contracts import (
+    BOX_COLUMNS, CONFIDENCE_COLUMN, EPISODE_FLOATS, OBJECTS_SHAPE, RESNET_SHAPE, TARGET_INDICATOR_COLUMN,
+)
 from mtnav.env.bank import SceneBank, empty_maps_like
 from mtnav.env.config import TaskConfig
 from mtnav.env.embeddings import embedding_table
@@ -36,12 +39,9 @@ from mtnav.env.memory import AgentMemory
 from mtnav.env.metrics import NEVER, EpisodeRecord, episode_metrics
 from mtnav.env.rewards import total_reward
 from mtnav.env.scenes import SceneProvider
-from mtnav.env.spaces import BOX_COLS, CONF_COL, OBJECTS_SHAPE, TARGET_COL, action_space, observation_space
+from mtnav.env.spaces import action_space, observation_space
 from mtnav.env.transition import transition
-from mtnav.offline.store import RESNET_SHAPE
 from mtnav.env.task import optimal_moves
-
-EPISODE_FLOAT_KEYS = ("success", "spl", "ssr", "nsnpl", "rep", "rep_path", "cp", "reward", "episode_time")
 
 
 class VectorObjectNavEnv(VectorEnv):
@@ -209,7 +209,7 @@ class VectorObjectNavEnv(VectorEnv):
         self.state = ns
 
         image, objects = self._expand(ns, act)
-        conf = objects[rows, self.target, CONF_COL]
+        conf = objects[rows, self.target, CONFIDENCE_COLUMN]
         detected = conf > self.config.seen_threshold
         visible = self.bank.class_visible[ns, self.target]
         seen = detected | visible
@@ -224,7 +224,7 @@ class VectorObjectNavEnv(VectorEnv):
         reward = np.where(act, reward, 0.0).astype(np.float64)
         self.reward_sum += reward
         pose = self.bank.poses[ns] - self.origin
-        self.memory.observe(act, pose[act], objects[rows[act], self.target[act], BOX_COLS], conf[act],
+        self.memory.observe(act, pose[act], objects[rows[act], self.target[act], BOX_COLUMNS], conf[act],
                             (collided & (a == MOVE_AHEAD))[act])
 
         terminated = is_done
@@ -269,15 +269,15 @@ class VectorObjectNavEnv(VectorEnv):
         """Image and object observations (target column still 0) of ``states``; zeros where not ``live``."""
         b = len(states)
         objects = np.empty((b,) + OBJECTS_SHAPE, np.float32)
-        objects[:, :, TARGET_COL] = 0.0
+        objects[:, :, TARGET_INDICATOR_COLUMN] = 0.0
         if live.all():
-            image, _ = self.bank.features(states, objects[:, :, :TARGET_COL])
+            image, _ = self.bank.features(states, objects[:, :, :TARGET_INDICATOR_COLUMN])
             return image, objects
         objects[~live] = 0.0
         idx = np.flatnonzero(live)
         if not len(idx):
             return np.zeros((b,) + RESNET_SHAPE, np.float32), objects
-        maps, objects[idx, :, :TARGET_COL] = self.bank.features(states[idx])
+        maps, objects[idx, :, :TARGET_INDICATOR_COLUMN] = self.bank.features(states[idx])
         image = empty_maps_like(maps, b)
         image[~live] = 0.0
         image[idx] = maps
@@ -288,10 +288,10 @@ class VectorObjectNavEnv(VectorEnv):
         live = self.active[reset_rows]
         image, objects = self._expand(states, live)
         tgt = self.target[reset_rows]
-        conf = objects[np.arange(len(reset_rows)), tgt, CONF_COL]
+        conf = objects[np.arange(len(reset_rows)), tgt, CONFIDENCE_COLUMN]
         pose = self.bank.poses[states] - self.origin[reset_rows]
         lr = reset_rows[live]
-        self.memory.reset(lr, pose[live], objects[np.flatnonzero(live), tgt[live], BOX_COLS], conf[live])
+        self.memory.reset(lr, pose[live], objects[np.flatnonzero(live), tgt[live], BOX_COLUMNS], conf[live])
         seen = (conf > self.config.seen_threshold) | self.bank.class_visible[states, tgt]
         self.first_seen[lr[seen[live]]] = 0
         return self._assemble(image, objects, pose, last_ok, reset_rows)
@@ -299,7 +299,7 @@ class VectorObjectNavEnv(VectorEnv):
     def _assemble(self, image: np.ndarray, objects: np.ndarray, pose: np.ndarray, last_ok: np.ndarray,
                   rows: np.ndarray | slice = slice(None)) -> dict[str, np.ndarray]:
         tgt = self.target[rows]
-        objects[np.arange(len(tgt)), tgt, TARGET_COL] = 1.0
+        objects[np.arange(len(tgt)), tgt, TARGET_INDICATOR_COLUMN] = 1.0
         obs = {"image": image, "objects": objects, "target": tgt.copy(), "pose": pose.astype(np.float32),
                "last_action_success": last_ok.astype(np.float32)[:, None]}
         obs.update(self.memory.arrays(rows))
@@ -322,14 +322,14 @@ class VectorObjectNavEnv(VectorEnv):
     def _episode_info(self, info: dict[str, Any], rows: np.ndarray, success: np.ndarray) -> None:
         n = self.num_envs
         ep: dict[str, np.ndarray] = {"r": np.zeros(n), "l": np.zeros(n, np.int64), "t": np.zeros(n)}
-        for k in EPISODE_FLOAT_KEYS:
+        for k in EPISODE_FLOATS:
             ep.setdefault(k, np.full(n, np.nan))
         metrics = np.full(n, None, dtype=object)
         for i in rows.tolist():
             m = episode_metrics(self.record(i, bool(success[i])), self.config.collisions)
             metrics[i] = m
             ep["r"][i], ep["l"][i], ep["t"][i] = m["reward"], m["ep_length"], m["episode_time"]
-            for k in EPISODE_FLOAT_KEYS:
+            for k in EPISODE_FLOATS:
                 ep[k][i] = np.nan if m[k] is None else m[k]
         mask = np.zeros(n, bool)
         mask[rows] = True

@@ -1,8 +1,8 @@
 """The results JSON of an evaluation and its printed table.
 
 Rates in the JSON are fractions in [0, 1] under the field's names (``success``, ``spl``,
-``GreaterThan/5/success``, …) and ours (``ssr``, ``nsnpl``, ``rep``, ``rep_path``, ``cp``); the table shows them ×100 as the
-paper does. An undefined figure (NaN: no episode to average) is written as ``null``, never as a number.
+``GreaterThan/5/success``, …) and ours (``ssr``, ``nsnpl``, ``rep``, ``rep_path``, ``cp``): the rates of
+:mod:`mtnav.contracts.metrics`; the table shows them ×100 as the paper does. An undefined figure (NaN: no episode to average) is written as ``null``, never as a number.
 """
 
 from __future__ import annotations
@@ -14,15 +14,12 @@ from typing import Any
 
 import numpy as np
 
-from mtnav.env.aggregate import LONG_PREFIX, PERCENT_KEYS
+from mtnav.contracts import LONG_PREFIX, RATES, columns
 from mtnav.fileio import atomic_write_text
 
 RESULTS_FORMAT = "mtnav-eval"
 RESULTS_VERSION = 1
-TABLE_COLUMNS: tuple[tuple[str, str], ...] = (
-    ("SR", "success"), ("SPL", "spl"), ("SSR", "ssr"), ("NSNPL", "nsnpl"), ("REP", "rep"), ("REP_path", "rep_path"),
-    ("CP", "cp"),
-)
+TABLE_COLUMNS: tuple[tuple[str, str], ...] = columns(RATES)
 
 
 def jsonable(obj: Any) -> Any:
@@ -52,7 +49,7 @@ def write_results(path: str | Path, results: dict) -> Path:
 def _cell(value: float | None, key: str) -> str:
     if value is None or (isinstance(value, float) and math.isnan(value)):
         return "-"
-    return f"{100 * value:.2f}" if key in PERCENT_KEYS else f"{value:.2f}"
+    return f"{100 * value:.2f}" if key in RATES else f"{value:.2f}"
 
 
 def format_table(results: dict) -> str:

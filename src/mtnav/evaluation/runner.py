@@ -25,13 +25,13 @@ from typing import Any
 import numpy as np
 
 from mtnav.constants import TARGET_CLASSES
+from mtnav.contracts import CONFIDENCE_COLUMN
 from mtnav.env.aggregate import aggregate
 from mtnav.env.config import TaskConfig
 from mtnav.env.episodes import EpisodeSpec, spec_from_episode
 from mtnav.env.memory import MemoryConfig
 from mtnav.env.rewards import RewardConfig
 from mtnav.env.scenes import SceneProvider
-from mtnav.env.spaces import CONF_COL
 from mtnav.env.transition import transition
 from mtnav.env.vector import VectorObjectNavEnv
 from mtnav.evaluation.agents import AgentContext, make_agent
@@ -121,7 +121,7 @@ class StepRecorder:
         objects = obs["objects"]
         for i in np.flatnonzero(self.env.active).tolist():
             r = self._rows[i]
-            conf = objects[i, :, CONF_COL]
+            conf = objects[i, :, CONFIDENCE_COLUMN]
             r["actions"].append(int(actions[i]))
             r["detected"].append([TARGET_CLASSES[c] for c in np.flatnonzero(conf > 0).tolist()])
             r["target_conf"].append(float(conf[int(self.env.target[i])]))

@@ -1,23 +1,11 @@
 """Models assembled from thinkings: config, presets, the policy, baselines, MT-ZS, checkpoints.
 
-The names below are loaded on first use, so that importing a submodule (e.g. the CLI's) does not import torch.
+The config and the presets (exported here) do not import torch, so a command line or a config file reads them
+cheaply; the networks live in their modules: ``mtnav.models.policy`` (``ThinkingPolicy``, ``build_policy``),
+``mtnav.models.checkpoint``, ``mtnav.models.zeroshot``.
 """
 
-from __future__ import annotations
+from mtnav.models.config import ConfigError, ModelConfig, parse_overrides
+from mtnav.models.presets import preset_config, preset_names
 
-import importlib
-from typing import Any
-
-_EXPORTS = {
-    "ConfigError": "mtnav.models.config", "ModelConfig": "mtnav.models.config",
-    "parse_overrides": "mtnav.models.config", "ThinkingPolicy": "mtnav.models.policy",
-    "build_policy": "mtnav.models.policy", "preset_config": "mtnav.models.presets",
-    "preset_names": "mtnav.models.presets",
-}
-__all__ = sorted(_EXPORTS)
-
-
-def __getattr__(name: str) -> Any:
-    if name in _EXPORTS:
-        return getattr(importlib.import_module(_EXPORTS[name]), name)
-    raise AttributeError(f"module 'mtnav.models' has no attribute {name!r}")
+__all__ = ["ConfigError", "ModelConfig", "parse_overrides", "preset_config", "preset_names"]

@@ -4,8 +4,7 @@ from __future__ import annotations
 
 import argparse
 
-# Listed here rather than imported, so that ``mtnav --help`` does not import torch; a test keeps it in sync.
-PRESET_HELP = "paper, small, mt, it, it_st, it_st_nt, it_st_nt_et, no_mtc, no_rma, rma_all, baseline, doa, mt_zs, random"
+from mtnav.models.presets import preset_names  # torch-free
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -15,7 +14,7 @@ def register(sub: argparse._SubParsersAction) -> None:
         "summary",
         help="print a preset's thinkings, the parameters of each part and one forward pass; last line JSON",
     )
-    s.add_argument("preset", help=f"one of: {PRESET_HELP}")
+    s.add_argument("preset", help=f"one of: {', '.join(preset_names())}")
     s.add_argument("overrides", nargs="*", metavar="key=value", help="model options, e.g. size=small mtc=false")
     s.set_defaults(func=_summary)
     p.set_defaults(func=lambda args: p.print_help() or 1)

@@ -3,8 +3,12 @@
 One config says which thinkings the model has (the paper's Table 1 is a choice of subset), whether MTC is on,
 when the meta-ability reward R_MA is paid (Table 2: ``off``, ``early`` = the first ``rma_episodes`` training
 episodes as in the paper, ``all``), the sizes, and the MT-ZS switches. Removing a meta-ability removes its
-thinking and, through :meth:`ModelConfig.reward_terms`, its reward term. A checkpoint stores this config, so it
-is the contract that rebuilds a saved model.
+thinking and, through :meth:`ModelConfig.reward_terms`, its reward term. A checkpoint stores this config (its
+flat :meth:`ModelConfig.to_dict`), so it is the contract that rebuilds a saved model.
+
+The fields below are what every model shares; each thinking's own options (``tamsa_norm``, ``intuition_channels``,
+...) are declared by the thinking (:mod:`mtnav.contracts.thinkings`) and live in ``options``, read as attributes
+(``cfg.tamsa_norm``) and set by name like any other option. The module does not import torch.
 """
 
 from __future__ import annotations
@@ -15,14 +19,13 @@ from collections.abc import Iterable, Mapping
 from dataclasses import dataclass, fields
 from typing import Any
 
+from mtnav.contracts import (
+    EGOCENTRIC_FRAMES, PAPER_THINKINGS, ZS_SPLITS, Option, option_owner, thinking_options, thinking_spec,
+)
 from mtnav.options import typed_value
-from mtnav.models.zeroshot import SPLITS as ZS_SPLIT_NAMES
-from mtnav.thinking import PAPER_THINKINGS, get_thinking
-from mtnav.thinking.geometry import FRAMES
 
 AGENTS: tuple[str, ...] = ("thinking", "random")
 RMA_MODES: tuple[str, ...] = ("off", "early", "all")
-TAMSA_NORMS: tuple[str, ...] = ("softmax", "none")
 
 
 class ConfigError(ValueError):
@@ -37,18 +40,9 @@ class ModelConfig:
     mtc: bool = True
     rma: str = "early"  # when R_MA is paid: off | early (first rma_episodes) | all
     rma_episodes: int = 200_000  # the paper's C: 0.2M of 3M episodes
-    size: str = "paper"  # the size preset the sizes came from (a label; the fields below are the truth)
-    # sizes (paper preset values)
-    intuition_channels: int = 64
-    search_attention_dim: int = 512  # DOA's cross-attention width
-    search_heads: int = 8
-    search_target_dim: int = 64  # DOA's target-semantics embedding
-    search_conf_threshold: float = 0.6  # DOA's confidence filter
-    navigation_channels: int = 32  # DAT's navigation embedding
-    navigation_tcn_channels: int = 16
+    size: str = "paper"  # the size preset the sizes came from (a label; the values are the truth)
+    # sizes shared by the thinkings and the rest of the model (paper preset values)
     target_hidden: int = 32  # hidden width of the target encoders F_E and DOA's target embedding
-    exploration_channels: int = 32
-    obstacle_channels: int = 32
     mtc_hidden: int = 64
     fusion_channels: int = 64  # W_G as a 1x1 conv; LSTM input = 49 * this = 3136
     lstm_hidden: int = 512
@@ -59,26 +53,47 @@ class ModelConfig:
     egocentric_frame: str = "translation"  # translation (the paper's eq. 3) | heading (also rotated; see geometry)
     # How a model with few thinkings learns what it looks for (the Baseline reads only the image otherwise):
     done_logit_scale: float = 0.58  # Done logit x (1 + scale x target confidence), as the authors' release; 0: off
-    intuition_target: bool = False  # the target code tiled over the 7x7 map beside the image (SAVN/HOZ/DOA)
-    tamsa_norm: str = "softmax"  # H over the sightings: softmax over the valid nodes (ours) | none (the raw sum)
     critic_relu: bool = True  # critic 512 -> 64 -> ReLU -> 1; false: the peers' two linear layers
     # MT-ZS
     zero_shot: bool = False
     zs_split: str = "18/4"
     embeddings: str = ""  # GloVe .txt / .hdf5 file, or "minilm"; needed to build a zero-shot model
     embedding_dim: int = 300
+    # the thinkings' own options as (name, value) pairs, completed with the defaults (see the module doc)
+    options: tuple[tuple[str, Any], ...] = ()
 
     def __post_init__(self) -> None:
+        given = dict(self.options)
+        declared = _options_of(self.thinkings)
+        unknown = sorted(set(given) - set(declared))
+        if unknown:
+            owner = next((option_owner(n) for n in unknown if option_owner(n)), None)
+            if owner is not None:
+                raise ConfigError(f"model option {unknown[0]!r} belongs to thinking {owner!r}, which thinkings="
+                                  f"{list(self.thinkings)} does not name")
+            raise ConfigError(_unknown_message(unknown))
+        values = {name: given.get(name, opt.default) for name, opt in declared.items()}
+        object.__setattr__(self, "options", tuple(values.items()))
+        object.__setattr__(self, "_values", values)
         self.validate()
+
+    def __getattr__(self, name: str) -> Any:
+        """A thinking's option, e.g. ``cfg.tamsa_norm`` (only called when ``name`` is not a field)."""
+        values = self.__dict__.get("_values")
+        if values is not None and name in values:
+            return values[name]
+        opt = None if name.startswith("_") else thinking_options().get(name)
+        if opt is not None:  # declared by a thinking registered after this config was made
+            return opt.default
+        raise AttributeError(f"{type(self).__name__!r} has no attribute or model option {name!r}")
 
     # ----------------------------------------------------------------------------------------------- checks
     def validate(self) -> None:
         """Refuse inconsistent configs with a message naming the option."""
         _choice("agent", self.agent, AGENTS)
         _choice("rma", self.rma, RMA_MODES)
-        _choice("egocentric_frame", self.egocentric_frame, FRAMES)
-        _choice("tamsa_norm", self.tamsa_norm, TAMSA_NORMS)
-        _choice("zs_split", self.zs_split, ZS_SPLIT_NAMES)
+        _choice("egocentric_frame", self.egocentric_frame, EGOCENTRIC_FRAMES)
+        _choice("zs_split", self.zs_split, ZS_SPLITS)
         for f in fields(self):
             value = getattr(self, f.name)
             if f.type in ("int", int) and f.name != "rma_episodes" and value <= 0:
@@ -87,17 +102,9 @@ class ModelConfig:
             raise ConfigError(f"model option 'rma_episodes' must be >= 0, got {self.rma_episodes}")
         if not 0.0 <= self.dropout < 1.0:
             raise ConfigError(f"model option 'dropout' must be in [0, 1), got {self.dropout}")
-        if not 0.0 <= self.search_conf_threshold <= 1.0:
-            raise ConfigError(
-                f"model option 'search_conf_threshold' must be in [0, 1], got {self.search_conf_threshold}"
-            )
         if self.done_logit_scale < 0:
             raise ConfigError(f"model option 'done_logit_scale' must be >= 0, got {self.done_logit_scale}")
-        if self.search_attention_dim % self.search_heads:
-            raise ConfigError(
-                f"model option 'search_attention_dim' ({self.search_attention_dim}) must be a multiple of "
-                f"'search_heads' ({self.search_heads})"
-            )
+        self._validate_thinking_options()
         if self.agent == "random":
             return
         if not self.thinkings:
@@ -105,7 +112,7 @@ class ModelConfig:
         seen: set[str] = set()
         for name in self.thinkings:
             try:
-                get_thinking(name)
+                thinking_spec(name)
             except ValueError as e:
                 raise ConfigError(f"model option 'thinkings': {e}") from None
             if name in seen:
@@ -122,6 +129,19 @@ class ModelConfig:
                 "set rma=off"
             )
 
+    def _validate_thinking_options(self) -> None:
+        """Each option's own rule, then each thinking's rule over its options."""
+        values = self._values
+        for name, opt in _options_of(self.thinkings).items():
+            problem = opt.problem(values[name])
+            if problem:
+                raise ConfigError(f"model option {name!r} {problem}")
+        for name in dict.fromkeys(option_owner(n) for n in values):
+            spec = thinking_spec(name)
+            problem = spec.check(values) if spec.check is not None else None
+            if problem:
+                raise ConfigError(problem)
+
     # ------------------------------------------------------------------------------------------- rewards
     def reward_terms(self) -> tuple[str, ...]:
         """R_MA's parts for this model: the env reward-config keys of its thinkings' meta-ability rewards.
@@ -130,7 +150,7 @@ class ModelConfig:
         """
         if self.agent == "random":
             return ()
-        terms = (get_thinking(n).reward_term for n in self.thinkings)
+        terms = (thinking_spec(n).reward_term for n in self.thinkings)
         return tuple(t for t in terms if t is not None)
 
     def reward_terms_at(self, episode: int) -> tuple[str, ...]:
@@ -143,23 +163,65 @@ class ModelConfig:
         """The meta-ability metrics of this model's thinkings."""
         if self.agent == "random":
             return ()
-        found = (get_thinking(n).metric for n in self.thinkings)
+        found = (thinking_spec(n).metric for n in self.thinkings)
         return tuple(m for m in found if m is not None)
 
     # ----------------------------------------------------------------------------------------- (de)serialise
     def to_dict(self) -> dict[str, Any]:
-        return {f.name: list(v) if isinstance(v := getattr(self, f.name), tuple) else v for f in fields(self)}
+        """Every option by name, flat: the shared fields, then the thinkings' options (what checkpoints store)."""
+        out = {f.name: getattr(self, f.name) for f in fields(self) if f.name != "options"}
+        out.update(self._values)
+        return {k: list(v) if isinstance(v, tuple) else v for k, v in out.items()}
 
     @classmethod
     def from_dict(cls, data: Mapping[str, Any]) -> ModelConfig:
-        known = {f.name for f in fields(cls)}
-        unknown = sorted(set(data) - known)
-        if unknown:
-            raise ConfigError(f"unknown model option(s) {', '.join(map(repr, unknown))}")
-        return cls(**{k: tuple(v) if isinstance(v, list) else v for k, v in data.items()})
+        """The config of a flat ``{option: value}`` mapping (a checkpoint's, a preset's); unknown keys are errors."""
+        shared, own = _split(data)
+        return cls(**{k: tuple(v) if isinstance(v, list) else v for k, v in shared.items()}, options=tuple(own.items()))
 
     def replace(self, **changes: Any) -> ModelConfig:
-        return dataclasses.replace(self, **changes)
+        """A copy with options changed by name, shared or a thinking's."""
+        shared, own = _split(changes)
+        thinkings = shared.get("thinkings", self.thinkings)
+        kept = {k: v for k, v in self._values.items() if option_owner(k) in set(PAPER_THINKINGS) | set(thinkings)}
+        return dataclasses.replace(self, **shared, options=tuple({**kept, **own}.items()))
+
+
+def _shared_fields() -> set[str]:
+    return {f.name for f in fields(ModelConfig)} - {"options"}
+
+
+def _options_of(thinkings: Iterable[str]) -> dict[str, Option]:
+    """The options a config with ``thinkings`` carries: the paper's five thinkings' (every checkpoint has stored
+    them) and those of any other thinking it names."""
+    names = set(PAPER_THINKINGS) | set(thinkings)
+    return {n: opt for n, opt in _thinking_options().items() if option_owner(n) in names}
+
+
+def _thinking_options() -> dict[str, Option]:
+    """The registered thinkings' options; one that shadows a shared option is a thinking's bug, named here."""
+    declared = thinking_options()
+    clash = sorted(set(declared) & _shared_fields())
+    if clash:
+        raise ConfigError(f"thinking {option_owner(clash[0])!r} declares option {clash[0]!r}, which every model "
+                          "already has: give it another name")
+    return declared
+
+
+def _split(data: Mapping[str, Any]) -> tuple[dict[str, Any], dict[str, Any]]:
+    """``{option: value}`` -> (shared fields, thinkings' options); an unknown name is an error."""
+    shared_names, own_names = _shared_fields(), _thinking_options()
+    if "options" in data:
+        raise ConfigError("model option 'options' is not an option: give each thinking's options by name")
+    unknown = sorted(set(data) - shared_names - set(own_names))
+    if unknown:
+        raise ConfigError(_unknown_message(unknown))
+    return ({k: v for k, v in data.items() if k in shared_names}, {k: v for k, v in data.items() if k in own_names})
+
+
+def _unknown_message(unknown: list[str]) -> str:
+    return (f"unknown model option(s) {', '.join(map(repr, unknown))} (a thinking's option is known once the module "
+            "that registers the thinking is imported)")
 
 
 def _choice(name: str, value: str, allowed: tuple[str, ...]) -> None:
@@ -168,13 +230,20 @@ def _choice(name: str, value: str, allowed: tuple[str, ...]) -> None:
 
 
 # ------------------------------------------------------------------------------------------- key=value parsing
-def _field_types() -> dict[str, Any]:
-    return typing.get_type_hints(ModelConfig)
+def option_types() -> dict[str, Any]:
+    """The type of every model option by name: the shared fields' annotations and the thinkings' options."""
+    types_ = {k: v for k, v in typing.get_type_hints(ModelConfig).items() if k != "options"}
+    types_.update({name: opt.kind for name, opt in _thinking_options().items()})
+    return types_
+
+
+def is_model_option(key: str) -> bool:
+    return key in option_types()
 
 
 def parse_value(key: str, text: str) -> Any:
     """Convert the text of ``key=text`` to the option's type; a wrong type is an error naming the option."""
-    types_ = _field_types()
+    types_ = option_types()
     if key not in types_:
         raise ConfigError(f"unknown model option {key!r}; known options: {', '.join(sorted(types_))}")
     return typed_value(types_[key], text, f"model option {key!r}", ConfigError)
@@ -185,7 +254,7 @@ def parse_overrides(items: Iterable[str] | Mapping[str, Any]) -> dict[str, Any]:
     if isinstance(items, Mapping):
         out = {}
         for key, value in items.items():
-            if key not in _field_types():
+            if not is_model_option(key):
                 parse_value(key, "")  # raises the unknown-option error
             out[key] = parse_value(key, value) if isinstance(value, str) else value
         return out

@@ -11,12 +11,10 @@ from __future__ import annotations
 import torch
 
 from mtnav.constants import GRID_SIZE, HORIZONS, NUM_CLASSES, ROTATIONS
-from mtnav.env.memory import DEFAULT_HISTORY_CAPACITY
-from mtnav.thinking.search import CONFIDENCE_COLUMN, INDICATOR_COLUMN, OBJECT_DIM
-
-TOMG_CAPACITY = 27
-HISTORY_CAPACITY = DEFAULT_HISTORY_CAPACITY
-OBSTACLE_CAPACITY = 32
+from mtnav.contracts import (
+    APPEARANCE_DIM, BOX_COLUMNS, CELL_WIDTH, CONFIDENCE_COLUMN, DEFAULT_HISTORY_CAPACITY, OBJECTS_SHAPE, OBSTACLE_CAPACITY,
+    RESNET_SHAPE, TARGET_INDICATOR_COLUMN, TOMG_CAPACITY,
+)
 
 
 def _poses(n: int, shape: tuple[int, ...], g: torch.Generator) -> torch.Tensor:
@@ -34,7 +32,7 @@ def dummy_observation(
     fill: float = 1.0,
     seed: int = 0,
     tomg_capacity: int = TOMG_CAPACITY,
-    history_capacity: int = HISTORY_CAPACITY,
+    history_capacity: int = DEFAULT_HISTORY_CAPACITY,
     obstacle_capacity: int = OBSTACLE_CAPACITY,
 ) -> dict[str, torch.Tensor]:
     """A batch of every observation key; ``target_embedding`` too when ``embedding_dim`` is given.
@@ -44,19 +42,19 @@ def dummy_observation(
     g = torch.Generator().manual_seed(seed)
     b = batch_size
     target = torch.randint(NUM_CLASSES, (b,), generator=g)
-    objects = torch.zeros(b, NUM_CLASSES, OBJECT_DIM)
+    objects = torch.zeros(b, *OBJECTS_SHAPE)
     detected = torch.rand(b, NUM_CLASSES, generator=g) < 0.3
-    objects[..., :256] = torch.rand(b, NUM_CLASSES, 256, generator=g) * detected[..., None]
-    objects[..., 256:260] = torch.sort(torch.rand(b, NUM_CLASSES, 4, generator=g), dim=-1).values * detected[..., None]
+    objects[..., :APPEARANCE_DIM] = torch.rand(b, NUM_CLASSES, APPEARANCE_DIM, generator=g) * detected[..., None]
+    objects[..., BOX_COLUMNS] = torch.sort(torch.rand(b, NUM_CLASSES, 4, generator=g), dim=-1).values * detected[..., None]
     objects[..., CONFIDENCE_COLUMN] = torch.rand(b, NUM_CLASSES, generator=g) * detected
-    objects[torch.arange(b), target, INDICATOR_COLUMN] = 1.0
+    objects[torch.arange(b), target, TARGET_INDICATOR_COLUMN] = 1.0
 
     def count(capacity: int) -> torch.Tensor:
         return torch.full((b,), int(round(fill * capacity)), dtype=torch.long)
 
     tomg = torch.cat((torch.rand(b, tomg_capacity, 5, generator=g), _poses(b, (b, tomg_capacity), g)), dim=-1)
     obs = {
-        "image": torch.rand(b, 512, 7, 7, generator=g),
+        "image": torch.rand(b, *RESNET_SHAPE, generator=g),
         "objects": objects,
         "target": target,
         "pose": _poses(b, (b,), g),
@@ -65,7 +63,7 @@ def dummy_observation(
         "tomg_count": count(tomg_capacity),
         "history": _poses(b, (b, history_capacity), g),
         "history_count": count(history_capacity).clamp(min=1),
-        "obstacles": torch.randint(-8, 9, (b, obstacle_capacity, 2), generator=g).float() * GRID_SIZE,
+        "obstacles": torch.randint(-8, 9, (b, obstacle_capacity, CELL_WIDTH), generator=g).float() * GRID_SIZE,
         "obstacle_count": count(obstacle_capacity),
     }
     if target_embeddings is not None:

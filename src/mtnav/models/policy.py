@@ -23,11 +23,11 @@ from __future__ import annotations
 import torch
 from torch import nn
 
-from mtnav.constants import DONE, NUM_ACTIONS, NUM_CLASSES
+from mtnav.constants import DONE, NUM_ACTIONS
+from mtnav.contracts import CONFIDENCE_COLUMN, GRID, OBJECTS_SHAPE, TARGET_INDICATOR_COLUMN
 from mtnav.models.config import ConfigError, ModelConfig
 from mtnav.models.recurrent import StackedLSTM, State
-from mtnav.thinking import GRID, InputSpec, MultipleThinkingCollaboration, get_thinking
-from mtnav.thinking.search import CONFIDENCE_COLUMN, INDICATOR_COLUMN, OBJECT_DIM
+from mtnav.thinking import InputSpec, MultipleThinkingCollaboration, get_thinking
 
 Extras = dict[str, dict[str, torch.Tensor]]
 
@@ -64,7 +64,7 @@ class ThinkingPolicy(nn.Module):
             for spec in get_thinking(name).inputs(self.cfg):
                 found.setdefault(spec.key, (spec, name))
         if self.cfg.done_logit_scale > 0:
-            found.setdefault("objects", (InputSpec("objects", (NUM_CLASSES, OBJECT_DIM)), "done_logit_scale"))
+            found.setdefault("objects", (InputSpec("objects", OBJECTS_SHAPE), "done_logit_scale"))
         return found
 
     def _set_class_embeddings(self, class_embeddings: torch.Tensor | None) -> None:
@@ -134,7 +134,7 @@ class ThinkingPolicy(nn.Module):
         It is the only place where the release's intuition-only Baseline learns which object it is after; it
         applies to every model of a comparison alike.
         """
-        confidence = (objects[..., CONFIDENCE_COLUMN] * objects[..., INDICATOR_COLUMN]).amax(-1)
+        confidence = (objects[..., CONFIDENCE_COLUMN] * objects[..., TARGET_INDICATOR_COLUMN]).amax(-1)
         factor = 1.0 + self.cfg.done_logit_scale * confidence.to(logits.dtype)
         return torch.cat((logits[:, :DONE], logits[:, DONE:] * factor[:, None]), dim=-1)
 

@@ -21,8 +21,8 @@ from __future__ import annotations
 from collections.abc import Callable, Iterable, Mapping
 from typing import Any
 
+from mtnav.contracts import PAPER_THINKINGS
 from mtnav.models.config import ConfigError, ModelConfig, parse_overrides
-from mtnav.thinking import PAPER_THINKINGS
 
 # Sizes: field -> value. `paper` equals the ModelConfig defaults, written out so the two presets read side by side.
 SIZES: dict[str, dict[str, Any]] = {

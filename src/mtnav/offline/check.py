@@ -8,6 +8,7 @@ from pathlib import Path
 import numpy as np
 
 from mtnav.constants import ACTIONS, CLASS_INDEX, TARGET_CLASSES
+from mtnav.contracts import DETR_LABEL_COL
 from mtnav.fileio import stale_temps
 from mtnav.offline.compact import COMPACT_FILE, read_compact
 from mtnav.offline.dense import DETR_FILE, RESNET_FILE, RESNET_SIZE, read_detr, read_resnet
@@ -26,7 +27,6 @@ from mtnav.offline.reader import (
     COMPLETE_MARKER, FEATURE_TABLES_FILE, load_feature_tables, missing_files, scene_sort_key,
 )
 from mtnav.offline.scene_data import SceneData
-from mtnav.offline.store import DETR_LABEL_COL
 from mtnav.perception.features import FeatureTables
 from mtnav.perception.vocabulary import N_CODES
 from mtnav.world.scene import SCENE_FILE, Scene

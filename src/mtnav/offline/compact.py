@@ -17,11 +17,10 @@ import h5py
 import numpy as np
 
 from mtnav.constants import NUM_CLASSES
+from mtnav.contracts import APPEARANCE_DIM, DETR_DIM, RESNET_SHAPE
 from mtnav.fileio import atomic_path
 from mtnav.offline.errors import DatasetError, ProblemLog, report
-from mtnav.offline.store import (
-    APPEARANCE_DIM, DETR_DIM, RESNET_SHAPE, ObjectTable, as_states, best_per_label,
-)
+from mtnav.offline.store import ObjectTable, as_states, best_per_label
 
 COMPACT_FILE = "features.h5"
 COMPACT_FORMAT = "mtnav-compact"

@@ -15,12 +15,10 @@ from pathlib import Path
 import h5py
 import numpy as np
 
+from mtnav.contracts import APPEARANCE_DIM, DETR_BOX_COLS, DETR_DIM, DETR_LABEL_COL, DETR_SCORE_COL, RESNET_SHAPE
 from mtnav.fileio import atomic_path
 from mtnav.offline.errors import DatasetError, ProblemLog, report
-from mtnav.offline.store import (
-    APPEARANCE_DIM, DETR_BOX_COLS, DETR_DIM, DETR_LABEL_COL, DETR_SCORE_COL, RESNET_SHAPE, ObjectTable, as_states,
-    best_per_label,
-)
+from mtnav.offline.store import ObjectTable, as_states, best_per_label
 
 RESNET_FILE = "resnet18_featuremap.hdf5"
 DETR_FILE = "detr_features_22cls.hdf5"

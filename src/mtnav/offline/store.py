@@ -11,13 +11,7 @@ from typing import Protocol
 import numpy as np
 
 from mtnav.constants import FRAME_SIZE, NUM_CLASSES
-
-RESNET_SHAPE = (512, 7, 7)
-DETR_DIM = 264
-APPEARANCE_DIM = 256
-DETR_SCORE_COL, DETR_LABEL_COL = 256, 257
-DETR_BOX_COLS = slice(260, 264)
-OBJECT_DIM = APPEARANCE_DIM + 4 + 1  # 261
+from mtnav.contracts import APPEARANCE_DIM, BOX_COLUMNS, CONFIDENCE_COLUMN, DETECTION_ROW_DIM
 
 
 class FeatureStore(Protocol):
@@ -75,17 +69,17 @@ class ObjectTable:
             raise ValueError(f"{len(rows)} object rows for {int(hit.sum())} detected labels")
         self._row = np.full(hit.shape, len(rows), dtype=np.int64)  # the last row of _rows is the zero row
         self._row[hit] = np.arange(len(rows))
-        self._rows = np.zeros((len(rows) + 1, OBJECT_DIM), dtype=np.float32)
+        self._rows = np.zeros((len(rows) + 1, DETECTION_ROW_DIM), dtype=np.float32)
         self._rows[:-1] = rows
 
     @staticmethod
     def rows_of(appearance: np.ndarray, boxes: np.ndarray, scores: np.ndarray) -> np.ndarray:
         """(K, 261) rows of K detections: 256 appearance, box / 300, confidence (the one formula both stores
         use, so their matrices agree to the bit)."""
-        out = np.empty((len(appearance), OBJECT_DIM), dtype=np.float32)
+        out = np.empty((len(appearance), DETECTION_ROW_DIM), dtype=np.float32)
         out[:, :APPEARANCE_DIM] = appearance
-        out[:, APPEARANCE_DIM:APPEARANCE_DIM + 4] = np.asarray(boxes, dtype=np.float32) / np.float32(FRAME_SIZE)
-        out[:, APPEARANCE_DIM + 4] = scores
+        out[:, BOX_COLUMNS] = np.asarray(boxes, dtype=np.float32) / np.float32(FRAME_SIZE)
+        out[:, CONFIDENCE_COLUMN] = scores
         return out
 
     @classmethod
@@ -100,5 +94,4 @@ class ObjectTable:
         return self._rows.take(self._row[states], axis=0)
 
 
-__all__ = ["RESNET_SHAPE", "DETR_DIM", "APPEARANCE_DIM", "DETR_SCORE_COL", "DETR_LABEL_COL", "DETR_BOX_COLS",
-           "OBJECT_DIM", "FeatureStore", "as_states", "best_per_label", "ObjectTable"]
+__all__ = ["FeatureStore", "as_states", "best_per_label", "ObjectTable"]

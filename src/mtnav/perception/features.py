@@ -32,17 +32,17 @@ import h5py
 import numpy as np
 
 from mtnav.constants import FRAME_SIZE, NUM_CLASSES
+from mtnav.contracts import (
+    APPEARANCE_DIM, BOX_COLUMNS, CONFIDENCE_COLUMN, DETECTION_ROW_DIM, DETR_BOX_COLS, DETR_DIM, DETR_LABEL_COL,
+    DETR_SCORE_COL, GRID, IMAGE_CHANNELS,
+)
 from mtnav.fileio import atomic_path
 from mtnav.perception.hashing import mix, mix_int, stable_seed
 from mtnav.perception.noise import NoiseModel
 from mtnav.perception.vocabulary import N_CODES, N_DEPTH_BINS, N_SURFACE_CLASSES, SURFACE_CLASSES
 
 FORMAT_VERSION = 2  # 2: one gather from noisy variants per code (was: class row times a per-cell gain row)
-IMAGE_DIM = 512
-APPEARANCE_DIM = 256
-DETR_DIM = 264
-OBJECT_DIM = APPEARANCE_DIM + 5  # appearance, box / 300, confidence
-N_CELLS = 49
+N_CELLS = GRID * GRID
 N_IMAGE_BANK = 2048
 N_IMAGE_VARIANTS = 16  # noisy variants per view code: N_CODES * 16 rows of 2 KB = 42 MB
 N_VARIANT_PATTERNS = 4096  # per-state choices of a variant for each of the 49 cells
@@ -52,8 +52,8 @@ INSTANCE_SCALE = 0.5  # instance offsets are smaller than class differences: sam
 FP_CLASS_WEIGHT = 0.5
 
 _SHAPES: dict[str, tuple[tuple[int, ...], type]] = {
-    "class_table": ((N_CODES, IMAGE_DIM), np.float32),
-    "image_bank": ((N_IMAGE_BANK, IMAGE_DIM), np.float32),
+    "class_table": ((N_CODES, IMAGE_CHANNELS), np.float32),
+    "image_bank": ((N_IMAGE_BANK, IMAGE_CHANNELS), np.float32),
     "variant_rows": ((N_CODES, N_IMAGE_VARIANTS), np.int32),
     "variant_patterns": ((N_VARIANT_PATTERNS, N_CELLS), np.uint8),
     "class_proto": ((NUM_CLASSES, APPEARANCE_DIM), np.float32),
@@ -84,14 +84,14 @@ class FeatureTables:
     @classmethod
     def create(cls, seed: int, noise: NoiseModel) -> "FeatureTables":
         rng = np.random.default_rng([int(seed), stable_seed("feature-tables", FORMAT_VERSION)])
-        proto = np.maximum(rng.standard_normal((N_SURFACE_CLASSES, IMAGE_DIM)), 0.0)
-        gain = np.exp(0.4 * rng.standard_normal((N_DEPTH_BINS, IMAGE_DIM)))
-        bias = 0.2 * np.maximum(rng.standard_normal((N_DEPTH_BINS, IMAGE_DIM)), 0.0)
-        table = (proto[:, None, :] * gain[None] + bias[None]).reshape(N_CODES, IMAGE_DIM)
+        proto = np.maximum(rng.standard_normal((N_SURFACE_CLASSES, IMAGE_CHANNELS)), 0.0)
+        gain = np.exp(0.4 * rng.standard_normal((N_DEPTH_BINS, IMAGE_CHANNELS)))
+        bias = 0.2 * np.maximum(rng.standard_normal((N_DEPTH_BINS, IMAGE_CHANNELS)), 0.0)
+        table = (proto[:, None, :] * gain[None] + bias[None]).reshape(N_CODES, IMAGE_CHANNELS)
         return cls(
             seed=int(seed), noise=noise,
             class_table=table.astype(np.float32),
-            image_bank=rng.standard_normal((N_IMAGE_BANK, IMAGE_DIM), dtype=np.float32),
+            image_bank=rng.standard_normal((N_IMAGE_BANK, IMAGE_CHANNELS), dtype=np.float32),
             variant_rows=rng.integers(0, N_IMAGE_BANK, (N_CODES, N_IMAGE_VARIANTS)).astype(np.int32),
             variant_patterns=rng.integers(0, N_IMAGE_VARIANTS, (N_VARIANT_PATTERNS, N_CELLS)).astype(np.uint8),
             class_proto=rng.standard_normal((NUM_CLASSES, APPEARANCE_DIM), dtype=np.float32),
@@ -103,11 +103,11 @@ class FeatureTables:
         # What expansion gathers / adds, derived once from the stored tables: each variant row is its code's
         # class row times a mean-1 log-normal gain, so a step's map is one gather and no multiply.
         sd = self.noise.image_noise
-        variants = np.empty((N_CODES, N_IMAGE_VARIANTS, IMAGE_DIM), dtype=np.float32)
+        variants = np.empty((N_CODES, N_IMAGE_VARIANTS, IMAGE_CHANNELS), dtype=np.float32)
         for v in range(N_IMAGE_VARIANTS):  # one variant at a time keeps the float temporaries small
             gain = np.exp(sd * self.image_bank[self.variant_rows[:, v]] - np.float32(sd * sd / 2))
             np.multiply(self.class_table, gain, out=variants[:, v])
-        object.__setattr__(self, "_variants", variants.reshape(N_CODES * N_IMAGE_VARIANTS, IMAGE_DIM))
+        object.__setattr__(self, "_variants", variants.reshape(N_CODES * N_IMAGE_VARIANTS, IMAGE_CHANNELS))
         # A pattern as row offsets into the variant table, so a state's rows are ``codes * V + pattern``.
         object.__setattr__(self, "_patterns", self.variant_patterns.astype(np.intp))
         object.__setattr__(self, "_app_noise", (self.noise.appearance_noise * self.appearance_bank).astype(np.float32))
@@ -142,7 +142,7 @@ class FeatureTables:
         except IndexError:  # a code >= N_CODES lands past the table's end
             raise ValueError(f"expand_resnet: view code {int(codes.max())} outside the vocabulary "
                              f"(< {N_CODES})") from None
-        return x.transpose(0, 2, 1).reshape(n, IMAGE_DIM, 7, 7)
+        return x.transpose(0, 2, 1).reshape(n, IMAGE_CHANNELS, GRID, GRID)
 
     # ---- detection appearance ------------------------------------------------------------------------------
 
@@ -206,9 +206,9 @@ class FeatureTables:
                                  [int(state_id)] * len(labels), salt, out=out)
         else:
             out[:, :APPEARANCE_DIM] = self.appearance(labels, instances, state_id, salt)
-        out[:, 256] = np.asarray(scores).reshape(-1)
-        out[:, 257] = labels
-        out[:, 260:264] = np.asarray(boxes).reshape(-1, 4)
+        out[:, DETR_SCORE_COL] = np.asarray(scores).reshape(-1)
+        out[:, DETR_LABEL_COL] = labels
+        out[:, DETR_BOX_COLS] = np.asarray(boxes).reshape(-1, 4)
         return out
 
     def object_matrix(self, offsets: np.ndarray, labels: np.ndarray, scores: np.ndarray, boxes: np.ndarray,
@@ -223,7 +223,7 @@ class FeatureTables:
         n_b = len(offsets) - 1
         if len(ids) != n_b:
             raise ValueError(f"object_matrix: {n_b} states in offsets but {len(ids)} state ids")
-        out = np.zeros((n_b, NUM_CLASSES, OBJECT_DIM), dtype=np.float32)
+        out = np.zeros((n_b, NUM_CLASSES, DETECTION_ROW_DIM), dtype=np.float32)
         d0, d1 = int(offsets[0]), int(offsets[-1])
         if d1 == d0:
             return out
@@ -241,8 +241,8 @@ class FeatureTables:
             for lab, k in top.items():
                 row = out[0, lab - 1]
                 self._appearance_few([lab], [inst[k]], [sid], salt, out=row[None])
-                row[APPEARANCE_DIM:APPEARANCE_DIM + 4] = box[k]
-                row[APPEARANCE_DIM + 4] = sc_list[k]
+                row[BOX_COLUMNS] = box[k]
+                row[CONFIDENCE_COLUMN] = sc_list[k]
             return out
         else:
             state = np.repeat(np.arange(n_b), np.diff(offsets))
@@ -256,8 +256,8 @@ class FeatureTables:
         inst = np.asarray(instances)[d0:d1][best]
         row = out[b, lab - 1]
         row[:, :APPEARANCE_DIM] = self.appearance(lab, inst, ids[b], salt)
-        row[:, APPEARANCE_DIM:APPEARANCE_DIM + 4] = np.asarray(boxes)[d0:d1][best] * (1.0 / FRAME_SIZE)
-        row[:, APPEARANCE_DIM + 4] = scores[best]
+        row[:, BOX_COLUMNS] = np.asarray(boxes)[d0:d1][best] * (1.0 / FRAME_SIZE)
+        row[:, CONFIDENCE_COLUMN] = scores[best]
         out[b, lab - 1] = row
         return out
 

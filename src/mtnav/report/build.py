@@ -24,6 +24,7 @@ from multiprocessing import get_context
 from pathlib import Path
 from typing import Any
 
+from mtnav.contracts import META_METRICS, columns
 from mtnav.experiments.runner import Job, eval_path, preflight, recorded_path, run_dir, run_job
 from mtnav.experiments.spec import Budget, ExperimentError, load_budget, load_experiment
 from mtnav.fileio import atomic_write_text
@@ -162,7 +163,7 @@ def write_figures(budget: Budget, out: Path, tables: list[Table], data: dict[str
         def column(table: Table, name: str) -> dict[str, Cell]:
             j = table.columns.index(name)
             return {r.label: r.cells[j] for r in table.rows if r.source == "ours" and isinstance(r.cells[j], Cell)}
-        for name, key in (("SR", "success"), ("SSR", "ssr"), ("NSNPL", "nsnpl"), ("REP", "rep"), ("CP", "cp")):
+        for name, key in columns(("success", *META_METRICS)):
             stem = "sr" if key == "success" else key
             written.append(figures.per_target_figure(folder / f"per_target_{stem}.png", column(by_key["table10"], name),
                                                      column(by_key["table11"], name), f"{name} (%)", key))

@@ -7,10 +7,11 @@ steps). Two oddities are the paper's, kept as printed: Table 11's Pot L>=5 SPL (
 
 from __future__ import annotations
 
+from mtnav.contracts import LONG_PREFIX as L5
+from mtnav.contracts import PAPER_METRICS
+
 # Column order of the twelve-metric rows (Tables 7, 8, 10, 11, 12): ALL then L>=5, then time or length.
-METRICS = ("success", "spl", "ssr", "nsnpl", "rep", "cp")
-L5 = "GreaterThan/5/"
-ROW_KEYS = METRICS + tuple(L5 + m for m in METRICS)
+ROW_KEYS = PAPER_METRICS + tuple(L5 + m for m in PAPER_METRICS)
 
 
 def _rows(text: str, last: str, label_words: int = 1) -> dict[str, dict[str, float]]:
@@ -48,7 +49,6 @@ TABLE5 = {
     "doa": (95.82, 44.11, 7.14, 10.26),
     "mt": (97.76, 51.39, 4.03, 4.93),
 }
-META_KEYS = ("ssr", "nsnpl", "rep", "cp")
 
 _TABLE7 = """
 SSCNav 77.14 31.09 89.14 51.72 5.14 4.58 71.73 34.33 89.02 50.73 7.30 5.41 1.342

@@ -15,14 +15,15 @@ from dataclasses import dataclass, field
 from typing import Any
 
 from mtnav.constants import ROOM_TYPES
-from mtnav.env.aggregate import PERCENT_KEYS, summarize
+from mtnav.contracts import LONG_PREFIX as L5
+from mtnav.contracts import META_METRICS, PAPER_METRICS, RATES, columns, unseen_classes
+from mtnav.env.aggregate import summarize
 from mtnav.report import paper
 
-L5 = paper.L5
 SR_SPL = (("SR", "success"), ("SPL", "spl"), ("SR L≥5", L5 + "success"), ("SPL L≥5", L5 + "spl"))
-SIX = (("SR", "success"), ("SPL", "spl"), ("SSR", "ssr"), ("NSNPL", "nsnpl"), ("REP", "rep"), ("CP", "cp"))
+SIX = columns(PAPER_METRICS)
 TWELVE = SIX + tuple((f"{label} L≥5", L5 + key) for label, key in SIX)
-META = (("SSR", "ssr"), ("NSNPL", "nsnpl"), ("REP", "rep"), ("CP", "cp"))
+META = columns(META_METRICS)
 THINKING_MARKS = ("IT", "ST", "NT", "ET", "OT")
 
 # results of one evaluation (mtnav eval's JSON) per seed, per experiment
@@ -70,7 +71,7 @@ def display(key: str, value: float | None) -> float | None:
     """A results value in the tables' units: rates ×100."""
     if value is None or not math.isfinite(float(value)):
         return None
-    return 100.0 * float(value) if key.removeprefix(L5) in PERCENT_KEYS else float(value)
+    return 100.0 * float(value) if key.removeprefix(L5) in RATES else float(value)
 
 
 Pick = Callable[[dict[str, Any]], dict[str, Any] | None]  # results -> the group of figures a cell reads
@@ -186,8 +187,6 @@ def _diff(a: Cell | float | None, b: Cell | float | None) -> float | None:
 
 def zero_shot(evals: Evals, missing: dict[str, list[str]]) -> Table:
     """Tables 4 and 9: Random and MT-ZS on the unseen and the seen classes of each split (iTHOR test)."""
-    from mtnav.models.zeroshot import unseen_classes
-
     keys = [k for _, k in SR_SPL] + ["ep_length"]
     rows: list[Row] = []
     for split, exp in (("18/4", "mt_zs_18_4"), ("14/8", "mt_zs_14_8")):

@@ -1,15 +1,15 @@
 """The five meta-ability thinkings of the MAD paradigm, side by side, and the protocol they share.
 
-Adding a sixth thinking is one module and one registration::
+Adding a sixth thinking, with options of its own, is one module and one registration::
 
     import torch
     from torch import nn
-    from mtnav.thinking import InputSpec, Thinking, ThinkingEncoder, register_thinking, tile
+    from mtnav.thinking import InputSpec, Option, Thinking, ThinkingEncoder, register_thinking, tile
 
     class CollisionEncoder(ThinkingEncoder):
-        def __init__(self) -> None:
-            super().__init__(8)
-            self.fc = nn.Linear(1, 8)
+        def __init__(self, channels: int) -> None:
+            super().__init__(channels)
+            self.fc = nn.Linear(1, channels)
 
         def forward(self, obs):
             return tile(torch.relu(self.fc(obs["last_action_success"])))
@@ -17,19 +17,18 @@ Adding a sixth thinking is one module and one registration::
     @register_thinking
     class Collision(Thinking):
         name = "collision"
+        options = (Option("collision_channels", 8, "width of its encoder"),)
         def inputs(self, cfg):
             return (InputSpec("last_action_success", (1,)),)
         def build_encoder(self, cfg):
-            return CollisionEncoder()
+            return CollisionEncoder(cfg.collision_channels)
 
-    # then: preset_config("mt", ["thinkings=intuition,search,collision"]) builds a model with it
+    # then: preset_config("mt", ["thinkings=intuition,search,collision", "collision_channels=16"])
 """
 
+from mtnav.contracts import GRID, PAPER_THINKINGS, Option
 from mtnav.thinking import exploration, intuition, navigation, obstacle, search  # noqa: F401  (registers them)
 from mtnav.thinking.base import (
-    GRID,
-    METRICS,
-    REWARD_TERMS,
     InputSpec,
     Thinking,
     ThinkingEncoder,
@@ -40,9 +39,7 @@ from mtnav.thinking.base import (
 )
 from mtnav.thinking.collaboration import MultipleThinkingCollaboration
 
-PAPER_THINKINGS: tuple[str, ...] = ("intuition", "search", "navigation", "exploration", "obstacle")
-
 __all__ = [
-    "GRID", "METRICS", "PAPER_THINKINGS", "REWARD_TERMS", "InputSpec", "MultipleThinkingCollaboration", "Thinking",
-    "ThinkingEncoder", "get_thinking", "register_thinking", "registered_thinkings", "tile",
+    "GRID", "PAPER_THINKINGS", "InputSpec", "MultipleThinkingCollaboration", "Option", "Thinking", "ThinkingEncoder",
+    "get_thinking", "register_thinking", "registered_thinkings", "tile",
 ]

@@ -2,9 +2,11 @@
 
 A thinking declares what it reads from the observation (keys with shapes), builds the encoder that turns those
 inputs into its output ``XT_o`` — always a channel block over the 7x7 grid, ``(B, C_x, 7, 7)``, so that MTC and
-fusion treat every thinking alike — and names the meta-ability reward term and metric that belong to it. A model
-is assembled from the thinkings named in its config; adding a sixth one is one new module with one
-``@register_thinking`` class, imported before the model is built.
+fusion treat every thinking alike — and names the meta-ability reward term and metric that belong to it, and the
+model options it owns. Those facts are its :class:`~mtnav.contracts.ThinkingSpec` (torch-free, so configs read it
+without torch): the paper's five are declared in :mod:`mtnav.contracts.thinkings`, a new one gets its spec from
+its class attributes. A model is assembled from the thinkings named in its config; adding a sixth one is one new
+module with one ``@register_thinking`` class, imported before the model is built.
 """
 
 from __future__ import annotations
@@ -16,14 +18,10 @@ from typing import TYPE_CHECKING, ClassVar
 import torch
 from torch import nn
 
+from mtnav.contracts import GRID, Option, ThinkingSpec, register_spec, thinking_spec
+
 if TYPE_CHECKING:  # the config imports this module, never the other way round at run time
     from mtnav.models.config import ModelConfig
-
-GRID = 7  # the 7x7 cells of the ResNet-18 layer-4 map: every thinking's output lives on this grid
-
-# The env's reward-config keys of the four meta-ability rewards, and the metrics that judge each ability.
-REWARD_TERMS: tuple[str, ...] = ("search", "navigation", "exploration", "obstacle")
-METRICS: tuple[str, ...] = ("ssr", "nsnpl", "rep", "cp")
 
 
 @dataclass(frozen=True)
@@ -49,12 +47,19 @@ class ThinkingEncoder(nn.Module):
 
 
 class Thinking(ABC):
-    """A meta-ability: its name, its inputs, its encoder, its reward term and its metric."""
+    """A meta-ability: its name, inputs, encoder, reward term, metric and options.
 
+    Set ``spec`` to a :class:`ThinkingSpec`, or the class attributes below, from which registration makes one;
+    either way the attributes are the spec's after registration. ``options`` become model options
+    (``key=value``, ``cfg.<name>``) with their defaults.
+    """
+
+    spec: ClassVar[ThinkingSpec | None] = None
     name: ClassVar[str]
     reward_term: ClassVar[str | None] = None  # key of the env's reward config (None: no meta-ability reward)
     metric: ClassVar[str | None] = None  # the meta-ability metric that judges it (None: none)
     summary: ClassVar[str] = ""  # one line for `mtnav model summary`
+    options: ClassVar[tuple[Option, ...]] = ()
 
     @abstractmethod
     def inputs(self, cfg: ModelConfig) -> tuple[InputSpec, ...]:
@@ -69,15 +74,20 @@ _REGISTRY: dict[str, Thinking] = {}
 
 
 def register_thinking(cls: type[Thinking]) -> type[Thinking]:
-    """Class decorator: make a thinking available to configs under ``cls.name``."""
-    name = getattr(cls, "name", None)
-    if not isinstance(name, str) or not name.isidentifier():
-        raise ValueError(f"a thinking needs a `name` that is an identifier, got {name!r} on {cls.__name__}")
-    if cls.reward_term is not None and cls.reward_term not in REWARD_TERMS:
-        raise ValueError(f"thinking {name!r}: reward_term {cls.reward_term!r} is not one of {REWARD_TERMS}")
-    if name in _REGISTRY and type(_REGISTRY[name]) is not cls:
-        raise ValueError(f"a thinking named {name!r} is already registered ({type(_REGISTRY[name]).__name__})")
-    _REGISTRY[name] = cls()
+    """Class decorator: make a thinking (its spec and its encoder) available to configs under its name."""
+    spec = cls.__dict__.get("spec") or ThinkingSpec(
+        name=getattr(cls, "name", None), reward_term=cls.reward_term, metric=cls.metric, summary=cls.summary,
+        options=tuple(cls.options))
+    if not isinstance(spec.name, str) or not spec.name.isidentifier():
+        raise ValueError(f"a thinking needs a `name` that is an identifier, got {spec.name!r} on {cls.__name__}")
+    known = _REGISTRY.get(spec.name)
+    if known is not None and type(known) is not cls:
+        raise ValueError(f"a thinking named {spec.name!r} is already registered ({type(known).__name__})")
+    register_spec(spec)
+    cls.spec = spec
+    cls.name, cls.reward_term, cls.metric, cls.summary, cls.options = (
+        spec.name, spec.reward_term, spec.metric, spec.summary, spec.options)
+    _REGISTRY[spec.name] = cls()
     return cls
 
 
@@ -86,7 +96,9 @@ def get_thinking(name: str) -> Thinking:
     try:
         return _REGISTRY[name]
     except KeyError:
-        raise ValueError(f"unknown thinking {name!r}; known thinkings: {', '.join(sorted(_REGISTRY))}") from None
+        thinking_spec(name)  # an unknown name: the error lists the known ones
+        raise ValueError(f"thinking {name!r} has a spec but no encoder: import the module that registers it "
+                         "with @register_thinking") from None
 
 
 def registered_thinkings() -> tuple[str, ...]:

@@ -16,13 +16,13 @@ from typing import TYPE_CHECKING
 import torch
 from torch import nn
 
+from mtnav.contracts import EXPLORATION, POSE_WIDTH
 from mtnav.thinking.base import InputSpec, Thinking, ThinkingEncoder, register_thinking, tile
 from mtnav.thinking.geometry import egocentric_xz, masked_mean, polar, relative_angles, valid_mask, zero_padding
 
 if TYPE_CHECKING:
     from mtnav.models.config import ModelConfig
 
-HISTORY_FIELDS = 4
 POLAR_POSE_FIELDS = 7
 
 
@@ -52,16 +52,13 @@ class ExplorationEncoder(ThinkingEncoder):
 
 @register_thinking
 class Exploration(Thinking):
-    name = "exploration"
-    reward_term = "exploration"
-    metric = "rep"
-    summary = "egocentric polar pose history, two FC, mean over nodes"
+    spec = EXPLORATION
 
     def inputs(self, cfg: ModelConfig) -> tuple[InputSpec, ...]:
         return (
-            InputSpec("history", ("D_e", HISTORY_FIELDS)),
+            InputSpec("history", ("D_e", POSE_WIDTH)),
             InputSpec("history_count", (), "int64"),
-            InputSpec("pose", (4,)),
+            InputSpec("pose", (POSE_WIDTH,)),
         )
 
     def build_encoder(self, cfg: ModelConfig) -> ThinkingEncoder:

@@ -23,7 +23,7 @@ import math
 
 import torch
 
-FRAMES: tuple[str, ...] = ("heading", "translation")
+from mtnav.contracts import EGOCENTRIC_FRAMES
 
 
 def valid_mask(count: torch.Tensor, capacity: int) -> torch.Tensor:
@@ -43,7 +43,7 @@ def egocentric_xz(points: torch.Tensor, pose: torch.Tensor, frame: str = "transl
     if frame == "translation":
         return d
     if frame != "heading":
-        raise ValueError(f"unknown egocentric_frame {frame!r}; choose one of {FRAMES}")
+        raise ValueError(f"unknown egocentric_frame {frame!r}; choose one of {EGOCENTRIC_FRAMES}")
     theta = torch.deg2rad(pose[:, 2])[:, None]
     s, c = torch.sin(theta), torch.cos(theta)
     dx, dz = d[..., 0], d[..., 1]

@@ -18,13 +18,12 @@ from typing import TYPE_CHECKING
 import torch
 from torch import nn
 
+from mtnav.contracts import GRID, IMAGE_CHANNELS, INTUITION
 from mtnav.thinking.base import InputSpec, Thinking, ThinkingEncoder, register_thinking
 from mtnav.thinking.targets import target_code, target_code_size, target_input
 
 if TYPE_CHECKING:
     from mtnav.models.config import ModelConfig
-
-IMAGE_CHANNELS = 512
 
 
 class PointwiseConv(nn.Module):
@@ -67,13 +66,10 @@ class IntuitionEncoder(ThinkingEncoder):
 
 @register_thinking
 class Intuition(Thinking):
-    name = "intuition"
-    reward_term = None
-    metric = None
-    summary = "1x1 conv + ReLU on the ResNet-18 map"
+    spec = INTUITION
 
     def inputs(self, cfg: ModelConfig) -> tuple[InputSpec, ...]:
-        image = InputSpec("image", (IMAGE_CHANNELS, 7, 7))
+        image = InputSpec("image", (IMAGE_CHANNELS, GRID, GRID))
         return (image, target_input(cfg)) if cfg.intuition_target else (image,)
 
     def build_encoder(self, cfg: ModelConfig) -> ThinkingEncoder:

@@ -29,6 +29,7 @@ import torch
 import torch.nn.functional as F
 from torch import nn
 
+from mtnav.contracts import NAVIGATION, POSE_WIDTH, TOMG_WIDTH
 from mtnav.thinking.base import InputSpec, Thinking, ThinkingEncoder, register_thinking, tile
 from mtnav.thinking.geometry import egocentric_xz, masked_softmax, relative_angles, valid_mask, zero_padding
 from mtnav.thinking.targets import target_code, target_code_size, target_input
@@ -36,7 +37,6 @@ from mtnav.thinking.targets import target_code, target_code_size, target_input
 if TYPE_CHECKING:
     from mtnav.models.config import ModelConfig
 
-TOMG_FIELDS = 9
 EGOCENTRIC_FIELDS = 11
 TCN_SCALES: tuple[tuple[int, int], ...] = ((1, 1), (3, 1), (3, 2))  # (kernel, dilation)
 TCN_REACH = max(d * (k // 2) for k, d in TCN_SCALES)  # nodes a scale looks to either side
@@ -102,16 +102,13 @@ class NavigationEncoder(ThinkingEncoder):
 
 @register_thinking
 class Navigation(Thinking):
-    name = "navigation"
-    reward_term = "navigation"
-    metric = "nsnpl"
-    summary = "egocentric TOMG, TAMSA (multi-scale TCN attention, target gate)"
+    spec = NAVIGATION
 
     def inputs(self, cfg: ModelConfig) -> tuple[InputSpec, ...]:
         return (
-            InputSpec("tomg", ("D_n", TOMG_FIELDS)),
+            InputSpec("tomg", ("D_n", TOMG_WIDTH)),
             InputSpec("tomg_count", (), "int64"),
-            InputSpec("pose", (4,)),
+            InputSpec("pose", (POSE_WIDTH,)),
             target_input(cfg),
         )
 

@@ -13,6 +13,7 @@ from typing import TYPE_CHECKING
 
 import torch
 
+from mtnav.contracts import CELL_WIDTH, OBSTACLE, POSE_WIDTH
 from mtnav.thinking.base import InputSpec, Thinking, ThinkingEncoder, register_thinking, tile
 from mtnav.thinking.exploration import node_mlp
 from mtnav.thinking.geometry import egocentric_xz, masked_mean, polar, valid_mask, zero_padding
@@ -38,16 +39,13 @@ class ObstacleEncoder(ThinkingEncoder):
 
 @register_thinking
 class Obstacle(Thinking):
-    name = "obstacle"
-    reward_term = "obstacle"
-    metric = "cp"
-    summary = "egocentric polar unreachable cells, two FC, mean over nodes"
+    spec = OBSTACLE
 
     def inputs(self, cfg: ModelConfig) -> tuple[InputSpec, ...]:
         return (
-            InputSpec("obstacles", ("D_o", 2)),
+            InputSpec("obstacles", ("D_o", CELL_WIDTH)),
             InputSpec("obstacle_count", (), "int64"),
-            InputSpec("pose", (4,)),
+            InputSpec("pose", (POSE_WIDTH,)),
         )
 
     def build_encoder(self, cfg: ModelConfig) -> ThinkingEncoder:

@@ -40,16 +40,15 @@ import torch.nn.functional as F
 from torch import nn
 
 from mtnav.constants import NUM_CLASSES
-from mtnav.thinking.base import GRID, InputSpec, Thinking, ThinkingEncoder, register_thinking
-from mtnav.thinking.intuition import IMAGE_CHANNELS
+from mtnav.contracts import (
+    CONFIDENCE_COLUMN, GRID, IMAGE_CHANNELS, OBJECT_ROW_DIM, SEARCH, TARGET_INDICATOR_COLUMN,
+)
+from mtnav.thinking.base import InputSpec, Thinking, ThinkingEncoder, register_thinking
 from mtnav.thinking.targets import target_code, target_code_size, target_input
 
 if TYPE_CHECKING:
     from mtnav.models.config import ModelConfig
 
-OBJECT_DIM = 262
-CONFIDENCE_COLUMN = 260
-INDICATOR_COLUMN = 261
 SIMILARITY_SCALE_INIT = 5.0
 
 
@@ -72,7 +71,7 @@ class DirectedObjectAttention(nn.Module):
             nn.Linear(cfg.target_hidden, cfg.search_target_dim), nn.ReLU(),
         )
         self.query = nn.Linear(IMAGE_CHANNELS + cfg.search_target_dim, dim)
-        self.key = nn.Linear(OBJECT_DIM, dim)
+        self.key = nn.Linear(OBJECT_ROW_DIM, dim)
         self.head_mix = nn.Linear(self.heads, 1)
         self.branch_logits = nn.Parameter(torch.zeros(2))
 
@@ -97,7 +96,7 @@ class DirectedObjectAttention(nn.Module):
         q = query.view(batch, self.heads, per_head)
         # score[b, n, h] = q[b, h] . (W_K x[b, n] + b_K)[h]; folding W_K into the query first costs one
         # 262-d projection per head and sample instead of one D-d key per object.
-        key_weight = self.key.weight.view(self.heads, per_head, OBJECT_DIM)
+        key_weight = self.key.weight.view(self.heads, per_head, OBJECT_ROW_DIM)
         folded = torch.bmm(q.transpose(0, 1), key_weight).transpose(0, 1)  # (B, heads, 262), batched over heads
         offset = (q * self.key.bias.view(self.heads, per_head)).sum(-1)  # (B, heads)
         scores = (torch.bmm(filtered, folded.transpose(1, 2)) + offset[:, None, :]) / per_head**0.5  # (B, 22, heads)
@@ -114,7 +113,7 @@ class SearchEncoder(ThinkingEncoder):
     def __init__(self, cfg: ModelConfig) -> None:
         super().__init__(NUM_CLASSES)
         self.cfg = cfg
-        self.object_map = nn.Linear(OBJECT_DIM, GRID * GRID)  # W^ST: one object row -> one 7x7 channel
+        self.object_map = nn.Linear(OBJECT_ROW_DIM, GRID * GRID)  # W^ST: one object row -> one 7x7 channel
         self.attention = DirectedObjectAttention(cfg)
         self.dropout = nn.Dropout(cfg.dropout)
 
@@ -124,7 +123,7 @@ class SearchEncoder(ThinkingEncoder):
         similarity = None
         if self.cfg.zero_shot:
             similarity = self.attention.similarity(target)
-            objects = torch.cat((objects[..., :INDICATOR_COLUMN], similarity[..., None]), dim=-1)
+            objects = torch.cat((objects[..., :TARGET_INDICATOR_COLUMN], similarity[..., None]), dim=-1)
         weights = self.attention(obs["image"], objects, target, similarity)  # (B, 22)
         rows = torch.relu(self.object_map(objects)) * weights[..., None]  # (B, 22, 49)
         return self.dropout(rows.view(-1, NUM_CLASSES, GRID, GRID))
@@ -132,14 +131,11 @@ class SearchEncoder(ThinkingEncoder):
 
 @register_thinking
 class Search(Thinking):
-    name = "search"
-    reward_term = "search"
-    metric = "ssr"
-    summary = "ReLU(ST_i W) ⊙ G_t^p, DOA's directed object attention"
+    spec = SEARCH
 
     def inputs(self, cfg: ModelConfig) -> tuple[InputSpec, ...]:
         return (
-            InputSpec("objects", (NUM_CLASSES, OBJECT_DIM)),
+            InputSpec("objects", (NUM_CLASSES, OBJECT_ROW_DIM)),
             InputSpec("image", (IMAGE_CHANNELS, GRID, GRID)),
             target_input(cfg),
         )

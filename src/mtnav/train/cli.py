@@ -5,7 +5,7 @@ from __future__ import annotations
 import argparse
 import json
 
-TRAIN_PRESET_HELP = "paper, quick"  # listed, not imported, so that `mtnav --help` does not import torch
+from mtnav.train.config import train_preset_names  # torch-free
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -14,7 +14,7 @@ def register(sub: argparse._SubParsersAction) -> None:
                                    "total_steps, ...) and model options (lstm_hidden, mtc, ...). Output: "
                                    "runs/<name>/<time>/{checkpoints,tb,metrics,config.yaml}. Under torchrun it "
                                    "trains with DistributedDataParallel.")
-    p.add_argument("preset", help=f"training preset ({TRAIN_PRESET_HELP}) or a model preset")
+    p.add_argument("preset", help=f"training preset ({', '.join(train_preset_names())}) or a model preset")
     p.add_argument("overrides", nargs="*", metavar="key=value", help="training or model options")
     p.add_argument("--run-dir", default=None, metavar="DIR", help="the run folder (default: runs/<name>/<time>)")
     p.add_argument("--resume", action="store_true",

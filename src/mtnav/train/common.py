@@ -21,6 +21,7 @@ import numpy as np
 import torch
 from torch import nn
 
+from mtnav.contracts import META_METRICS
 from mtnav.env.rewards import RewardConfig
 from mtnav.env.scenes import SceneProvider
 from mtnav.env.vector import VectorObjectNavEnv
@@ -28,7 +29,6 @@ from mtnav.fileio import atomic_write_text
 from mtnav.train.config import TrainConfig, TrainConfigError
 
 TRAIN_METRICS = ("success", "spl", "reward", "ep_length")
-MA_METRICS = ("ssr", "nsnpl", "rep", "cp")
 WINDOW = 200  # episodes the train-metrics average over
 
 
@@ -94,7 +94,7 @@ class EpisodeStats:
     """A window of the last episodes' metrics, from the vector env's ``info["episode_metrics"]``."""
 
     def __init__(self, window: int = WINDOW) -> None:
-        self.values: dict[str, deque] = {k: deque(maxlen=window) for k in TRAIN_METRICS + MA_METRICS}
+        self.values: dict[str, deque] = {k: deque(maxlen=window) for k in TRAIN_METRICS + META_METRICS}
         self.count = 0
 
     def add_info(self, info: dict[str, Any]) -> int:
@@ -236,7 +236,7 @@ class Validator:
 def seen_class_episodes(specs: list, split: str) -> tuple[list, int]:
     """The episodes whose goal is a seen class of the zero-shot ``split``, and how many were left out."""
     from mtnav.constants import CLASS_INDEX
-    from mtnav.models.zeroshot import seen_classes
+    from mtnav.contracts import seen_classes
 
     seen = {CLASS_INDEX[c] for c in seen_classes(split)}
     kept = [s for s in specs if s.target in seen]

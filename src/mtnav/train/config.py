@@ -16,14 +16,15 @@ import typing
 from collections.abc import Iterable, Mapping
 from dataclasses import dataclass, field, fields
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
-from mtnav.env.config import TaskConfig
-from mtnav.env.memory import MemoryConfig
-from mtnav.env.rewards import RewardConfig
-from mtnav.models.config import ConfigError, ModelConfig, parse_value
+from mtnav.models.config import ConfigError, ModelConfig, is_model_option, parse_value
 from mtnav.options import typed_value
 from mtnav.models.presets import preset_config
+
+if TYPE_CHECKING:  # imported where a task is built: the CLI reads this module without loading the env
+    from mtnav.env.config import TaskConfig
+    from mtnav.env.rewards import RewardConfig
 
 TRAINERS: tuple[str, ...] = ("a2c", "ppo", "a3c")
 DEVICES: tuple[str, ...] = ("auto", "cpu", "cuda")
@@ -133,6 +134,10 @@ class TrainConfig:
 
     def task_config(self, mode: str = "train", rewards: RewardConfig | None = None) -> TaskConfig:
         """The task this run trains (``mode="train"``) or validates on, with the run's task options."""
+        from mtnav.env.config import TaskConfig
+        from mtnav.env.memory import MemoryConfig
+        from mtnav.env.rewards import RewardConfig
+
         base = rewards or RewardConfig()
         rewards = dataclasses.replace(base, move_ahead_on_collision=self.move_ahead_on_collision,
                                       search_reward=self.search_reward)
@@ -214,7 +219,7 @@ def split_overrides(items: Iterable[str]) -> tuple[dict[str, Any], dict[str, Any
             try:
                 model[key] = parse_value(key, value)
             except ConfigError as e:
-                if key not in typing.get_type_hints(ModelConfig):
+                if not is_model_option(key):
                     raise TrainConfigError(
                         f"unknown option {key!r}: not a training option ({', '.join(sorted(train_keys))}) nor a "
                         "model option (see `mtnav model summary`)") from None

@@ -21,15 +21,15 @@ import numpy as np
 import torch
 
 from mtnav.constants import CLASS_INDEX, NUM_CLASSES
+from mtnav.contracts import REWARD_TERMS, seen_goals
 from mtnav.env.config import TaskConfig
 from mtnav.train.config import TrainConfig
 from mtnav.env.rewards import RewardConfig
 from mtnav.env.scenes import SceneProvider, TaskScene
 from mtnav.env.vector import VectorObjectNavEnv
 from mtnav.models.config import ModelConfig
-from mtnav.models.zeroshot import blind_objects, seen_goals
+from mtnav.models.zeroshot import blind_objects
 from mtnav.offline.reader import OfflineDataset
-from mtnav.thinking.base import REWARD_TERMS
 
 
 def reward_config(model: ModelConfig) -> RewardConfig:
