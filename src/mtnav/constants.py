@@ -6,6 +6,8 @@ and data downloaded by a user mean the same thing.
 
 from __future__ import annotations
 
+from mtnav.errors import OptionError
+
 # The 22 target classes of the field, in the field's order (index = label - 1 in the DETR files).
 TARGET_CLASSES: tuple[str, ...] = (
     "AlarmClock", "Book", "Bowl", "CellPhone", "Chair", "CoffeeMachine", "DeskLamp", "FloorLamp",
@@ -51,19 +53,19 @@ ROBOTHOR_ROOM = "apartment"
 def ithor_scene(room_type: str, number: int) -> str:
     """The AI2-THOR name of the `number`-th (1-based) floorplan of a room type."""
     if not 1 <= number <= 30:
-        raise ValueError(f"iTHOR floorplans are numbered 1-30 per room type, got {number}")
+        raise OptionError(f"iTHOR floorplans are numbered 1-30 per room type, got {number}")
     return f"FloorPlan{ROOM_OFFSET[room_type] + number}"
 
 
 def ithor_room_type(scene: str) -> str:
     """Room type of an iTHOR scene name such as ``FloorPlan212``."""
     if not scene.startswith("FloorPlan") or not scene[9:].isdigit():
-        raise ValueError(f"not an iTHOR scene name: {scene!r}")
+        raise OptionError(f"not an iTHOR scene name: {scene!r}")
     n = int(scene[9:])
     for room, off in sorted(ROOM_OFFSET.items(), key=lambda kv: -kv[1]):
         if off < n <= off + 30:
             return room
-    raise ValueError(f"not an iTHOR scene name: {scene!r}")
+    raise OptionError(f"not an iTHOR scene name: {scene!r}")
 
 
 def ithor_split(scene: str) -> str:
@@ -86,9 +88,9 @@ def scenes_for_split(split: str, source: str = "ithor", room_types: tuple[str, .
             return list(ROBOTHOR_TRAIN)
         if split in ("val", "test"):  # RoboTHOR has 60 train / 15 val; val doubles as the test split
             return list(ROBOTHOR_VAL)
-        raise ValueError(f"unknown split {split!r}: choose train, val or test")
+        raise OptionError(f"unknown split {split!r}: choose train, val or test")
     if split not in ("train", "val", "test"):
-        raise ValueError(f"unknown split {split!r}: choose train, val or test")
+        raise OptionError(f"unknown split {split!r}: choose train, val or test")
     return [s for s in ITHOR_SCENES if ithor_room_type(s) in room_types and ithor_split(s) == split]
 
 
@@ -100,7 +102,7 @@ def room_type_of(scene: str) -> str:
         room = scene[len(PROCEDURAL_PREFIX):].rsplit("_", 2)[0]
         if room in ROOM_TYPES or room == ROBOTHOR_ROOM:
             return room
-        raise ValueError(f"not a procedural scene name: {scene!r}")
+        raise OptionError(f"not a procedural scene name: {scene!r}")
     return ithor_room_type(scene)
 
 

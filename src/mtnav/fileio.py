@@ -11,6 +11,8 @@ import tempfile
 from collections.abc import Iterator
 from pathlib import Path
 
+from mtnav.errors import BadFileError, MissingFileError
+
 # The temporary names ``atomic_path`` makes: ``.<name>.<8 random characters>.tmp`` (mkstemp's pattern).
 TEMP_RE = re.compile(r"^\..+\.[A-Za-z0-9_]{8}\.tmp$")
 
@@ -57,9 +59,9 @@ def read_json(path: str | Path, what: str = "file") -> object:
     try:
         return json.loads(path.read_text())
     except FileNotFoundError:
-        raise FileNotFoundError(f"{path}: no such {what}") from None
+        raise MissingFileError(f"{path}: no such {what}") from None
     except (json.JSONDecodeError, UnicodeDecodeError) as e:
-        raise ValueError(f"{path}: not valid JSON ({e})") from None
+        raise BadFileError(f"{path}: not valid JSON ({e})") from None
 
 
 def stale_temps(folder: str | Path) -> list[Path]:

@@ -10,6 +10,8 @@ room type's list.
 
 from __future__ import annotations
 
+from mtnav.errors import OptionError
+
 from dataclasses import replace
 from pathlib import Path
 from typing import Any
@@ -24,7 +26,7 @@ def _setup(data: str | Path, split: str, task: Any, episodes: int | None):
     from mtnav.offline.reader import OfflineDataset
 
     if split not in SPLITS:
-        raise ValueError(f"{ENV_ID}: split must be one of {', '.join(SPLITS)}, got {split!r}")
+        raise OptionError(f"{ENV_ID}: split must be one of {', '.join(SPLITS)}, got {split!r}")
     dataset = OfflineDataset(data)
     provider = SceneProvider(dataset)
     cfg = task if isinstance(task, TaskConfig) else TaskConfig.from_dict(dict(task or {}))

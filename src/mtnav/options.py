@@ -10,11 +10,13 @@ import types
 import typing
 from typing import Any
 
+from mtnav.errors import OptionError
+
 TRUE = frozenset({"true", "1", "yes", "on"})
 FALSE = frozenset({"false", "0", "no", "off"})
 
 
-def typed_value(kind: Any, text: str, what: str, error: type[Exception] = ValueError) -> Any:
+def typed_value(kind: Any, text: str, what: str, error: type[Exception] = OptionError) -> Any:
     """``text`` as ``kind`` (bool, int — ``1e6`` included —, float, str, or a tuple of strings from ``a,b``/
     ``[a,b]``); ``what`` names the option in the error, e.g. ``"model option 'lstm_hidden'"``."""
     text = text.strip()

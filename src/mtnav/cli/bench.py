@@ -10,6 +10,8 @@ import importlib
 import json
 from collections.abc import Callable
 
+from mtnav.errors import OptionError
+
 # name -> (module, function); each function takes the parsed args and returns a flat dict of figures.
 BENCHES: dict[str, tuple[str, str]] = {
     "data": ("mtnav.offline.bench", "bench_data"),
@@ -38,9 +40,9 @@ def _resolve(name: str) -> Callable[[argparse.Namespace], dict]:
 
 def run(args: argparse.Namespace) -> int:
     if args.options and args.name != "train":
-        raise ValueError(f"only `mtnav bench train` takes key=value options, got {' '.join(args.options)}")
+        raise OptionError(f"only `mtnav bench train` takes key=value options, got {' '.join(args.options)}")
     if args.preset and args.name != "train":
-        raise ValueError("only `mtnav bench train` takes --preset")
+        raise OptionError("only `mtnav bench train` takes --preset")
     figures = _resolve(args.name)(args)
     print(json.dumps(figures, sort_keys=True))
     return 0

@@ -7,6 +7,8 @@ import json
 import sys
 from pathlib import Path
 
+from mtnav.errors import OptionError
+
 
 def register(sub: argparse._SubParsersAction) -> None:
     data = sub.add_parser("data", help="build, check and show datasets in the field's offline format")
@@ -68,7 +70,7 @@ def _check(args: argparse.Namespace) -> int:
     from mtnav.offline.check import check_dataset
 
     if args.max_problems < 0:
-        raise ValueError(f"--max-problems must be >= 0, got {args.max_problems}")
+        raise OptionError(f"--max-problems must be >= 0, got {args.max_problems}")
     problems = check_dataset(args.root)
     for p in problems[: args.max_problems]:
         print(p)

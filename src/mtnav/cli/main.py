@@ -1,8 +1,10 @@
 """The ``mtnav`` console script: thin argparse commands over the library.
 
 Each command group lives in its own module with a ``register(subparsers)`` function, so adding a command never
-touches the others. Errors the user can fix (bad paths, malformed files, unknown options) print one line naming
-the file, key or option and exit with status 2 instead of a traceback (set MTNAV_DEBUG=1 to see it).
+touches the others. Errors the user can fix (:class:`~mtnav.errors.MtnavError`: bad options, missing or malformed
+files, datasets or runs that do not fit) print one line naming the file, key or option and exit with status 2
+instead of a traceback (set MTNAV_DEBUG=1 to see it), as does the operating system refusing a path (an ``OSError``
+that names a file: permission denied, no space left). Any other exception is a bug and keeps its traceback.
 """
 
 from __future__ import annotations
@@ -12,6 +14,8 @@ import importlib
 import os
 import sys
 from collections.abc import Sequence
+
+from mtnav.errors import MtnavError
 
 # Modules that add commands; each has register(subparsers). Missing optional ones are skipped quietly.
 COMMAND_MODULES: tuple[str, ...] = (
@@ -25,10 +29,6 @@ COMMAND_MODULES: tuple[str, ...] = (
     "mtnav.experiments.cli",
     "mtnav.report.cli",
 )
-
-
-class UserError(Exception):
-    """An error caused by the user's input; printed as one line, exit status 2."""
 
 
 # The commands' key=value lists. argparse fills a positional list only before the first flag, so items given
@@ -80,14 +80,18 @@ def main(argv: Sequence[str] | None = None) -> int:
     except BrokenPipeError:  # output piped into head & co.
         sys.stdout = open(os.devnull, "w")
         return 0
-    except (UserError, FileNotFoundError, FileExistsError, NotADirectoryError, ValueError, KeyError,
-            PermissionError, IsADirectoryError) as e:
-        if os.environ.get("MTNAV_DEBUG"):
+    except (MtnavError, OSError) as e:
+        if os.environ.get("MTNAV_DEBUG") or not user_error(e):
             raise
         msg = e.args[0] if isinstance(e, KeyError) and e.args else e
         print(f"mtnav {args.command}: error: {msg}", file=sys.stderr)
         return 2
     return int(result or 0)
+
+
+def user_error(e: BaseException) -> bool:
+    """An error to report as one line: ours for the user, or the system refusing a path that it names."""
+    return isinstance(e, MtnavError) or (isinstance(e, OSError) and e.filename is not None)
 
 
 if __name__ == "__main__":

@@ -22,6 +22,7 @@ there (``ROOM_GOALS``, from the field's validation episodes) so that:
 from __future__ import annotations
 
 from mtnav.constants import ROOM_TYPES, TARGET_CLASSES
+from mtnav.errors import OptionError
 
 # Goal classes of each room type in the field's validation episodes (test adds at most one kitchen class).
 ROOM_GOALS: dict[str, tuple[str, ...]] = {
@@ -44,7 +45,7 @@ ZS_SPLITS: tuple[str, ...] = tuple(UNSEEN_BY_ROOM)
 
 def _check(split: str) -> None:
     if split not in UNSEEN_BY_ROOM:
-        raise ValueError(f"unknown zero-shot split {split!r} (model option 'zs_split'); choose one of {ZS_SPLITS}")
+        raise OptionError(f"unknown zero-shot split {split!r} (model option 'zs_split'); choose one of {ZS_SPLITS}")
 
 
 def unseen_classes(split: str) -> tuple[str, ...]:

@@ -22,6 +22,7 @@ import numpy as np
 from mtnav.env.scenes import SceneProvider
 from mtnav.env.task import ObjectNavEnv
 from mtnav.env.vector import VectorObjectNavEnv
+from mtnav.errors import DataError
 from mtnav.offline.reader import OfflineDataset
 
 TARGETS = {"single_steps_per_s": 20_000, "vector64_steps_per_s": 10_000, "rss_all_scenes_mb": 3 * 1024}
@@ -84,7 +85,7 @@ def bench_env(data_dir: str | Path, seconds: float = 3.0, num_envs: int = VECTOR
     provider = SceneProvider(dataset)
     names = provider.names
     if not names:
-        raise ValueError(f"{data_dir}: the dataset has no complete scene")
+        raise DataError(f"{data_dir}: the dataset has no complete scene")
     t0 = time.perf_counter()
     for name in names:  # hold every scene, as a training process does
         provider[name]

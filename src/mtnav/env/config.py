@@ -8,6 +8,7 @@ from typing import Any
 from mtnav.constants import MOVE_AHEAD
 from mtnav.env.memory import MemoryConfig
 from mtnav.env.rewards import RewardConfig
+from mtnav.errors import OptionError
 
 MODES = ("train", "eval")
 COLLISIONS = ("move_ahead", "any")
@@ -44,12 +45,12 @@ class TaskConfig:
 
     def __post_init__(self) -> None:
         if self.mode not in MODES:
-            raise ValueError(f"TaskConfig.mode must be one of {MODES}, got {self.mode!r}")
+            raise OptionError(f"TaskConfig.mode must be one of {MODES}, got {self.mode!r}")
         if self.collisions not in COLLISIONS:
-            raise ValueError(f"TaskConfig.collisions must be one of {COLLISIONS}, got {self.collisions!r}")
+            raise OptionError(f"TaskConfig.collisions must be one of {COLLISIONS}, got {self.collisions!r}")
         for name in ("max_steps_train", "max_steps_eval", "max_steps_eval_living_room"):
             if int(getattr(self, name)) < 1:
-                raise ValueError(f"TaskConfig.{name} must be >= 1, got {getattr(self, name)}")
+                raise OptionError(f"TaskConfig.{name} must be >= 1, got {getattr(self, name)}")
 
     def max_steps(self, room_type: str) -> int:
         """The step limit of an episode in a room of this type, in the current mode."""
@@ -84,7 +85,7 @@ class TaskConfig:
         known = {f.name for f in fields(cls)}
         unknown = sorted(set(d) - known)
         if unknown:
-            raise ValueError(f"unknown task option(s) {', '.join(unknown)}: choose from {', '.join(sorted(known))}")
+            raise OptionError(f"unknown task option(s) {', '.join(unknown)}: choose from {', '.join(sorted(known))}")
         d = dict(d)
         if isinstance(d.get("rewards"), dict):
             d["rewards"] = RewardConfig.from_dict(d["rewards"])
@@ -92,7 +93,7 @@ class TaskConfig:
             mem_known = {f.name for f in fields(MemoryConfig)}
             bad = sorted(set(d["memory"]) - mem_known)
             if bad:
-                raise ValueError(f"unknown memory option(s) {', '.join(bad)}: "
+                raise OptionError(f"unknown memory option(s) {', '.join(bad)}: "
                                  f"choose from {', '.join(sorted(mem_known))}")
             d["memory"] = MemoryConfig(**d["memory"])
         return cls(**d)

@@ -21,6 +21,7 @@ from mtnav.constants import GRID_SIZE, ROTATION_STEP
 from mtnav.contracts import (
     CELL_WIDTH, DEFAULT_HISTORY_CAPACITY, OBSTACLE_CAPACITY, POSE_WIDTH, TOMG_CAPACITY, TOMG_THRESHOLD, TOMG_WIDTH,
 )
+from mtnav.errors import OptionError
 
 _CELL_TOL = GRID_SIZE / 10  # two obstacle cells closer than this are the same cell
 
@@ -46,9 +47,9 @@ class MemoryConfig:
     def __post_init__(self) -> None:
         for name in ("tomg_capacity", "obstacle_capacity"):
             if int(getattr(self, name)) < 1:
-                raise ValueError(f"MemoryConfig.{name} must be >= 1, got {getattr(self, name)}")
+                raise OptionError(f"MemoryConfig.{name} must be >= 1, got {getattr(self, name)}")
         if int(self.history_capacity) < 0:
-            raise ValueError(f"MemoryConfig.history_capacity must be >= 1, or 0 for the longest episode, got "
+            raise OptionError(f"MemoryConfig.history_capacity must be >= 1, or 0 for the longest episode, got "
                              f"{self.history_capacity}")
 
     @property

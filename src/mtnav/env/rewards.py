@@ -36,6 +36,7 @@ from dataclasses import asdict, dataclass
 from typing import Any
 
 from mtnav.constants import MOVE_AHEAD
+from mtnav.errors import OptionError
 
 PAPER_META_ABILITY_EPISODES = 200_000
 SEARCH_REWARDS: tuple[str, ...] = ("correct", "detected")
@@ -58,9 +59,9 @@ class RewardConfig:
 
     def __post_init__(self) -> None:
         if self.search_reward not in SEARCH_REWARDS:
-            raise ValueError(f"RewardConfig.search_reward must be one of {SEARCH_REWARDS}, got {self.search_reward!r}")
+            raise OptionError(f"RewardConfig.search_reward must be one of {SEARCH_REWARDS}, got {self.search_reward!r}")
         if self.meta_ability_episodes is not None and self.meta_ability_episodes < 0:
-            raise ValueError("RewardConfig.meta_ability_episodes must be >= 0 or None, "
+            raise OptionError("RewardConfig.meta_ability_episodes must be >= 0 or None, "
                              f"got {self.meta_ability_episodes}")
 
     def meta_ability_active(self, training_episode: int) -> bool:
@@ -73,7 +74,7 @@ class RewardConfig:
         known = set(cls.__dataclass_fields__)
         unknown = sorted(set(d) - known)
         if unknown:
-            raise ValueError(f"unknown reward option(s) {', '.join(unknown)}: choose from {', '.join(sorted(known))}")
+            raise OptionError(f"unknown reward option(s) {', '.join(unknown)}: choose from {', '.join(sorted(known))}")
         return cls(**d)
 
     def to_dict(self) -> dict[str, Any]:

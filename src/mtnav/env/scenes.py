@@ -15,6 +15,7 @@ from typing import Any
 import numpy as np
 
 from mtnav.constants import NUM_CLASSES, NUM_MOVES, room_type_of
+from mtnav.errors import UnknownNameError
 from mtnav.offline.splits import split_of
 
 START_HORIZON = 0  # training episodes start looking straight ahead, as the peers' do
@@ -113,7 +114,7 @@ class SceneProvider:
         scene = self._loaded.get(name)
         if scene is None:
             if name not in self._names:
-                raise KeyError(f"unknown scene {name!r}: the dataset has {len(self._names)} scenes "
+                raise UnknownNameError(f"unknown scene {name!r}: the dataset has {len(self._names)} scenes "
                                f"({', '.join(self._names[:5])}{', ...' if len(self._names) > 5 else ''})")
             scene = self._loaded[name] = TaskScene.from_data(name, self._load(name))
         return scene
@@ -136,5 +137,5 @@ class SceneProvider:
             return train
         missing = [n for n in names if n not in self._names]
         if missing:
-            raise KeyError(f"unknown scene(s) {', '.join(missing)}: not in the dataset")
+            raise UnknownNameError(f"unknown scene(s) {', '.join(missing)}: not in the dataset")
         return list(names)

@@ -14,6 +14,7 @@ from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
+from mtnav.errors import CheckpointError, MissingFileError
 from mtnav.evaluation.agents import Agent, AgentContext
 
 AgentLoader = Callable[[Path, dict[str, Any], AgentContext], Agent]
@@ -45,15 +46,15 @@ def _import_loader_modules() -> None:
 def read_payload(path: Path) -> dict[str, Any]:
     """The checkpoint's dict, loaded safely; errors name the file."""
     if not path.is_file():
-        raise FileNotFoundError(f"--agent {path}: no such checkpoint file (or use 'random' or 'oracle')")
+        raise MissingFileError(f"--agent {path}: no such checkpoint file (or use 'random' or 'oracle')")
     import torch
 
     try:
         payload = torch.load(path, map_location="cpu", weights_only=True)
     except Exception as e:  # torch raises many kinds for a file that is not a checkpoint
-        raise ValueError(f"--agent {path}: not a readable checkpoint ({type(e).__name__})") from None
+        raise CheckpointError(f"--agent {path}: not a readable checkpoint ({type(e).__name__})") from None
     if not isinstance(payload, dict) or not isinstance(payload.get("format"), str):
-        raise ValueError(f"--agent {path}: not an mtnav checkpoint (no 'format' tag)")
+        raise CheckpointError(f"--agent {path}: not an mtnav checkpoint (no 'format' tag)")
     return payload
 
 
@@ -66,7 +67,7 @@ def load_checkpoint_agent(path: str | Path, ctx: AgentContext) -> Agent:
     loader = _LOADERS.get(fmt)
     if loader is None:
         known = ", ".join(sorted(_LOADERS)) or "none registered in this install"
-        raise ValueError(f"--agent {path}: checkpoint format {fmt!r} has no agent loader (known: {known})")
+        raise CheckpointError(f"--agent {path}: checkpoint format {fmt!r} has no agent loader (known: {known})")
     agent = loader(path, payload, ctx)
     if not isinstance(agent, Agent):
         raise TypeError(f"the loader of checkpoint format {fmt!r} returned {type(agent).__name__}, not an Agent")

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import argparse
 
+from mtnav.errors import OptionError
 from mtnav.evaluation.results import format_table
 from mtnav.evaluation.runner import DEFAULT_NUM_ENVS, EVAL_TASK_OPTIONS, evaluate
 from mtnav.offline.episodes import EPISODE_SPLITS
@@ -43,18 +44,18 @@ def parse_task_options(items: list[str]) -> dict:
     for item in items:
         key, sep, value = item.partition("=")
         if not sep or key not in EVAL_TASK_OPTIONS:
-            raise ValueError(f"--task {item!r}: want KEY=VALUE with KEY one of {', '.join(EVAL_TASK_OPTIONS)}")
-        out[key] = typed_value(EVAL_TASK_OPTIONS[key], value, f"--task {key}", ValueError)
+            raise OptionError(f"--task {item!r}: want KEY=VALUE with KEY one of {', '.join(EVAL_TASK_OPTIONS)}")
+        out[key] = typed_value(EVAL_TASK_OPTIONS[key], value, f"--task {key}", OptionError)
     return out
 
 
 def run(args: argparse.Namespace) -> int:
     if args.num_envs < 1:
-        raise ValueError(f"--num-envs must be >= 1, got {args.num_envs}")
+        raise OptionError(f"--num-envs must be >= 1, got {args.num_envs}")
     if args.seed < 0:
-        raise ValueError(f"--seed must be >= 0, got {args.seed}")
+        raise OptionError(f"--seed must be >= 0, got {args.seed}")
     if args.threads < 0:
-        raise ValueError(f"--threads must be >= 0, got {args.threads}")
+        raise OptionError(f"--threads must be >= 0, got {args.threads}")
     if args.agent not in ("random", "oracle"):  # a checkpoint: torch's threads matter
         import torch
 

@@ -34,9 +34,11 @@ from mtnav.env.rewards import RewardConfig
 from mtnav.env.scenes import SceneProvider
 from mtnav.env.transition import transition
 from mtnav.env.vector import VectorObjectNavEnv
+from mtnav.errors import MissingFileError, OptionError
 from mtnav.evaluation.agents import AgentContext, make_agent
 from mtnav.evaluation.results import RESULTS_FORMAT, RESULTS_VERSION, write_results
 from mtnav.offline.episodes import EPISODE_SPLITS, read_episodes
+from mtnav.offline.errors import DatasetError
 from mtnav.offline.reader import OfflineDataset
 
 DEFAULT_NUM_ENVS = 32
@@ -46,12 +48,12 @@ def load_eval_episodes(dataset: OfflineDataset, scenes: SceneProvider, split: st
                        per_room: int | None = None) -> tuple[list[EpisodeSpec], dict[str, Any]]:
     """Runnable episodes of a split and the account of what was skipped or snapped."""
     if split not in EPISODE_SPLITS:
-        raise ValueError(f"--split must be one of {', '.join(EPISODE_SPLITS)}, got {split!r}")
+        raise OptionError(f"--split must be one of {', '.join(EPISODE_SPLITS)}, got {split!r}")
     if per_room is not None and per_room < 1:
-        raise ValueError(f"--episodes must be >= 1, got {per_room}")
+        raise OptionError(f"--episodes must be >= 1, got {per_room}")
     files = dataset.episode_files(split)
     if not files:
-        raise FileNotFoundError(f"{dataset.root}: no {split} episode lists in test_val_split/")
+        raise MissingFileError(f"{dataset.root}: no {split} episode lists in test_val_split/")
     skipped: Counter = Counter()
     examples: list[str] = []
     snapped = regoaled = listed = 0
@@ -83,8 +85,8 @@ def load_eval_episodes(dataset: OfflineDataset, scenes: SceneProvider, split: st
                       f"({', '.join(f'{k}: {v}' for k, v in skipped.items())}); the results count them",
                       stacklevel=2)
     if not specs:
-        raise ValueError(f"{dataset.root}: none of the {listed} {split} episodes can be run here "
-                         f"({examples[0] if examples else 'empty lists'})")
+        raise DatasetError(dataset.root, "", f"none of the {listed} {split} episodes can be run here "
+                                             f"({examples[0] if examples else 'empty lists'})")
     return specs, account
 
 
@@ -195,7 +197,7 @@ def select_episodes(specs: list[EpisodeSpec], episode_ids: list[str], split: str
     missing = [e for e in episode_ids if e not in by_id]
     if missing:
         shown = ", ".join(list(by_id)[:3]) + (" …" if len(by_id) > 3 else "")
-        raise ValueError(f"--episode {missing[0]}: no runnable {split} episode has this id "
+        raise OptionError(f"--episode {missing[0]}: no runnable {split} episode has this id "
                          f"(ids are room/index, e.g. {shown})")
     return [by_id[e] for e in episode_ids]
 
@@ -214,7 +216,7 @@ def eval_task_config(agent: str, options: dict[str, Any] | None = None) -> TaskC
     options = dict(options or {})
     unknown = sorted(set(options) - set(EVAL_TASK_OPTIONS))
     if unknown:
-        raise ValueError(f"unknown evaluation task option(s) {', '.join(unknown)}: choose from "
+        raise OptionError(f"unknown evaluation task option(s) {', '.join(unknown)}: choose from "
                          f"{', '.join(EVAL_TASK_OPTIONS)}")
     capacity = options.pop("history_capacity", None)
     if capacity is None:

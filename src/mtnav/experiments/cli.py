@@ -8,6 +8,8 @@ from __future__ import annotations
 
 import argparse
 
+from mtnav.errors import MissingFileError
+
 
 def register(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser("experiment", help="list, show or train the experiments of the paper's tables")
@@ -72,7 +74,7 @@ def run_train(args: argparse.Namespace) -> int:
     if int(os.environ.get("WORLD_SIZE", "1")) > 1:  # under torchrun the ranks must not build side by side
         for name, spec in budget.datasets.items():
             if not spec.folder(out).is_dir():
-                raise FileNotFoundError(f"dataset {name} ({spec.folder(out)}) is missing: build it before torchrun, "
+                raise MissingFileError(f"dataset {name} ({spec.folder(out)}) is missing: build it before torchrun, "
                                         f"e.g. `mtnav data build --out {spec.folder(out)}`")
     else:
         prepare_datasets(budget, out, print)

@@ -17,11 +17,12 @@ from importlib import resources
 from pathlib import Path
 from typing import Any
 
+from mtnav.errors import MtnavError
 from mtnav.models.config import ConfigError
 from mtnav.models.presets import preset_config
 
 
-class ExperimentError(ValueError):
+class ExperimentError(MtnavError, ValueError):
     """A malformed or unknown experiment or budget file; the message names the file and key."""
 
 

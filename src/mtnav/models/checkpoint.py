@@ -16,16 +16,13 @@ import torch
 from torch import nn
 
 from mtnav.constants import NUM_CLASSES
+from mtnav.errors import CheckpointError, MissingFileError
 from mtnav.fileio import atomic_path, load_refusal
 from mtnav.models.config import ModelConfig
 from mtnav.models.policy import build_policy
 
 FORMAT = "mtnav-model"
 VERSION = 1
-
-
-class CheckpointError(ValueError):
-    """A file that is not a readable mtnav model checkpoint."""
 
 
 def save_checkpoint(path: str | Path, model: nn.Module, extra: dict[str, Any] | None = None) -> Path:
@@ -48,7 +45,7 @@ def read_checkpoint(path: str | Path) -> dict[str, Any]:
     """The checkpoint's raw payload, validated; a missing, corrupt or foreign file is an error naming it."""
     path = Path(path)
     if not path.is_file():
-        raise FileNotFoundError(f"checkpoint not found: {path}")
+        raise MissingFileError(f"checkpoint not found: {path}")
     try:
         payload = torch.load(path, map_location="cpu", weights_only=True)
     except Exception as e:  # torch raises many kinds for a damaged file (zip, pickle, EOF, runtime)

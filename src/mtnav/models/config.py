@@ -22,13 +22,14 @@ from typing import Any
 from mtnav.contracts import (
     EGOCENTRIC_FRAMES, PAPER_THINKINGS, ZS_SPLITS, Option, option_owner, thinking_options, thinking_spec,
 )
+from mtnav.errors import OptionError
 from mtnav.options import typed_value
 
 AGENTS: tuple[str, ...] = ("thinking", "random")
 RMA_MODES: tuple[str, ...] = ("off", "early", "all")
 
 
-class ConfigError(ValueError):
+class ConfigError(OptionError):
     """A bad model option; the message names it."""
 
 

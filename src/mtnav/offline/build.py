@@ -18,6 +18,7 @@ from pathlib import Path
 import numpy as np
 
 from mtnav.constants import ITHOR_SCENES, ROBOTHOR_TRAIN, ROBOTHOR_VAL, ROOM_TYPES, room_type_of, scenes_for_split
+from mtnav.errors import DataError, OptionError
 from mtnav.fileio import exclusive_lock, remove_stale_temps
 from mtnav.offline.compact import CompactFeatures, CompactStore
 from mtnav.offline.episodes import draw_episodes, write_episodes
@@ -67,15 +68,15 @@ class BuildOptions:
 
     def __post_init__(self) -> None:
         if self.source not in SOURCES:
-            raise ValueError(f"--source: unknown source {self.source!r}; choose one of {', '.join(SOURCES)}")
+            raise OptionError(f"--source: unknown source {self.source!r}; choose one of {', '.join(SOURCES)}")
         if self.seed < 0:
-            raise ValueError(f"--seed must be >= 0, got {self.seed}")
+            raise OptionError(f"--seed must be >= 0, got {self.seed}")
         if self.episodes_per_scene < 0:
-            raise ValueError("--episodes-per-scene must be >= 0")
+            raise OptionError("--episodes-per-scene must be >= 0")
         if self.count < 1:
-            raise ValueError("--count must be >= 1")
+            raise OptionError("--count must be >= 1")
         if self.workers is not None and self.workers < 1:
-            raise ValueError(f"--workers must be >= 1, got {self.workers}")
+            raise OptionError(f"--workers must be >= 1, got {self.workers}")
 
 
 @dataclass
@@ -105,7 +106,7 @@ def resolve_scenes(opts: BuildOptions) -> list[str]:
         if opts.scenes:
             unknown = sorted(set(opts.scenes) - set(names))
             if unknown:
-                raise ValueError(f"--scenes: not among the procedural scenes of this seed/count: {unknown[:5]}")
+                raise OptionError(f"--scenes: not among the procedural scenes of this seed/count: {unknown[:5]}")
             names = [n for n in names if n in set(opts.scenes)]
         return names
     wanted = opts.scenes or ["ithor"]
@@ -117,7 +118,7 @@ def resolve_scenes(opts: BuildOptions) -> list[str]:
         group = SCENE_GROUPS.get(w, (w,))
         for name in group:
             if name not in known:
-                raise ValueError(f"--scenes: unknown scene or group {w!r} (groups: {', '.join(SCENE_GROUPS)})")
+                raise OptionError(f"--scenes: unknown scene or group {w!r} (groups: {', '.join(SCENE_GROUPS)})")
             if name not in out:
                 out.append(name)
     return out
@@ -142,7 +143,7 @@ def build_one(name: str, root: Path, opts: BuildOptions, reachable: dict | None,
     """Build and write one scene of a description source (thor, procedural); returns its number of states."""
     scene = _load_world(name, opts, reachable)
     if scene.reachable is None or not len(scene.reachable):
-        raise ValueError(f"scene {name}: no reachable cells")
+        raise DataError(f"scene {name}: no reachable cells")
     space = build_state_space(scene.reachable)
     perc = perceive(scene, space.poses, opts.noise, opts.seed)
     object_ids = [o.object_id for o in scene.objects]
@@ -204,7 +205,7 @@ def _prepare_root(root: Path, opts: BuildOptions, names: list[str]) -> None:
         for what, mine, theirs in (("source", opts.source, old.source), ("seed", opts.seed, old.seed),
                                    ("noise model", noise, old.noise)):
             if mine != theirs:
-                raise ValueError(f"{root}: this dataset was built with {what} {theirs!r}, not {mine!r}; "
+                raise DataError(f"{root}: this dataset was built with {what} {theirs!r}, not {mine!r}; "
                                  "build into another --out folder")
         scenes = dict(old.scenes)
         splits = {k: list(v) for k, v in old.build.get(SPLITS_KEY, {}).items()}
@@ -235,7 +236,7 @@ def build_dataset(root: str | Path, opts: BuildOptions | None = None, progress: 
     opts = opts or BuildOptions()
     root = Path(root)
     if root.exists() and not root.is_dir():
-        raise ValueError(f"--out {root}: is a file, not a dataset folder")
+        raise OptionError(f"--out {root}: is a file, not a dataset folder")
     t0 = time.perf_counter()
     names = resolve_scenes(opts)
     root.mkdir(parents=True, exist_ok=True)

@@ -14,6 +14,7 @@ from typing import Any
 
 import numpy as np
 
+from mtnav.errors import OptionError
 from mtnav.offline.compact import CompactFeatures
 from mtnav.offline.graph import StateSpace
 from mtnav.offline.keys import state_key
@@ -47,7 +48,7 @@ def write_crawl(root: Path, crawl: LiveCrawl, compact: CompactFeatures | None = 
         rows = np.concatenate(crawl.detr).astype(np.float32) if crawl.detr else np.zeros((0, 264), np.float32)
         dense = DenseArrays(np.asarray(crawl.resnet, np.float32), offsets, rows)
     if dense is None and compact is None:
-        raise ValueError(f"scene {crawl.scene.name}: the crawl has no ResNet and DETR features; give --weights "
+        raise OptionError(f"scene {crawl.scene.name}: the crawl has no ResNet and DETR features; give --weights "
                          "and --detr (or build without --source live)")
     write_scene(root / crawl.scene.name, data, compact=compact, dense=dense, scene=crawl.scene,
                 agent_y=crawl.scene.agent_y, info={"source": "live", "moves": crawl.moves, "notes": crawl.notes})
@@ -56,7 +57,7 @@ def write_crawl(root: Path, crawl: LiveCrawl, compact: CompactFeatures | None = 
 
 def make_extractor(weights: Path | None, detr: Path | None) -> Any:
     if weights is None or detr is None:
-        raise ValueError("--source live needs --weights (a ResNet-18 file in torchvision's layout) and --detr (a "
+        raise OptionError("--source live needs --weights (a ResNet-18 file in torchvision's layout) and --detr (a "
                          "DETR model folder in the transformers layout); nothing is ever downloaded")
     from mtnav.perception.extractors import LiveFeatureExtractor, TransformersDetr
     from mtnav.perception.resnet18 import ResNet18Extractor

@@ -19,6 +19,7 @@ from typing import Protocol
 import numpy as np
 
 from mtnav.constants import CLASS_INDEX, ROBOTHOR_ROOM, ROOM_TYPES, SAVN60_INDEX, TARGET_CLASSES
+from mtnav.errors import DataError
 from mtnav.offline.errors import DatasetError
 from mtnav.offline.jsonfile import dump_json, load_json
 from mtnav.offline.keys import parse_key
@@ -156,7 +157,7 @@ def draw_episodes(scene: EpisodeScene, n: int = EPISODES_PER_SCENE, rng: np.rand
     ok = dist[:, starts] >= max(min_length, 1)  # (C, starts)
     starts, ok = starts[ok.any(axis=0)], ok[:, ok.any(axis=0)]
     if n and not len(starts):
-        raise ValueError(f"scene {scene.name}: no start state reaches any target class (min length {min_length})")
+        raise DataError(f"scene {scene.name}: no start state reaches any target class (min length {min_length})")
     out = []
     for j in rng.integers(0, len(starts), size=n).tolist():
         s = int(starts[j])

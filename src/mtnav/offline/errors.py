@@ -9,8 +9,10 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 from pathlib import Path
 
+from mtnav.errors import DataError
 
-class DatasetError(ValueError):
+
+class DatasetError(DataError):
     """A dataset file is missing or wrong; ``path`` is the file, ``key`` the entry within it ('' for the file)."""
 
     def __init__(self, path: str | Path, key: str, message: str) -> None:

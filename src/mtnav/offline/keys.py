@@ -8,6 +8,7 @@ from __future__ import annotations
 import numpy as np
 
 from mtnav.constants import GRID_SIZE, HORIZON_STEP, HORIZONS, ROTATION_STEP, ROTATIONS
+from mtnav.errors import OptionError
 
 
 def state_key(x: float, z: float, rotation: int, horizon: int) -> str:
@@ -21,14 +22,14 @@ def parse_key(key: str) -> tuple[float, float, int, int]:
     """(x, z, rotation, horizon) of a state key; a clear error for anything else."""
     parts = key.split("|")
     if len(parts) != 4:
-        raise ValueError(f"not a state key (want 'x|z|rotation|horizon'): {key!r}")
+        raise OptionError(f"not a state key (want 'x|z|rotation|horizon'): {key!r}")
     try:
         x, z = float(parts[0]), float(parts[1])
         rot, hor = int(round(float(parts[2]))), int(round(float(parts[3])))
     except (ValueError, OverflowError):  # OverflowError: round(inf)
-        raise ValueError(f"not a state key (want 'x|z|rotation|horizon'): {key!r}") from None
+        raise OptionError(f"not a state key (want 'x|z|rotation|horizon'): {key!r}") from None
     if not (np.isfinite(x) and np.isfinite(z)):
-        raise ValueError(f"not a state key (non-finite position): {key!r}")
+        raise OptionError(f"not a state key (non-finite position): {key!r}")
     return x, z, rot % 360, hor
 
 

@@ -9,6 +9,7 @@ i % 5 == 4, train otherwise, so every room type has all three splits from five s
 from __future__ import annotations
 
 from mtnav.constants import PROCEDURAL_PREFIX, ROBOTHOR_TRAIN, ROBOTHOR_VAL, ithor_split
+from mtnav.errors import OptionError
 
 SPLITS = ("train", "val", "test")
 SPLITS_KEY = "splits"  # where a manifest's build section lists the scenes of each split
@@ -30,5 +31,5 @@ def split_of(scene: str, source: str = "thor") -> str:
 
 def check_split(split: str) -> str:
     if split not in SPLITS:
-        raise ValueError(f"unknown split {split!r}: choose one of {', '.join(SPLITS)}")
+        raise OptionError(f"unknown split {split!r}: choose one of {', '.join(SPLITS)}")
     return split

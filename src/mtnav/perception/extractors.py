@@ -22,6 +22,7 @@ import torch
 from torch.nn import functional as F
 
 from mtnav.constants import CLASS_INDEX, NUM_CLASSES
+from mtnav.errors import BadFileError, MissingFileError
 from mtnav.fileio import read_json
 from mtnav.perception.resnet18 import IMAGENET_MEAN, IMAGENET_STD, ResNet18Extractor
 
@@ -93,14 +94,14 @@ class TransformersDetr:
                 "local model folder") from None
         model_dir = Path(model_dir)
         if not (model_dir / "config.json").is_file():
-            raise FileNotFoundError(f"{model_dir}: not a saved DETR model folder (no config.json); save one with "
+            raise MissingFileError(f"{model_dir}: not a saved DETR model folder (no config.json); save one with "
                                     "DetrForObjectDetection.save_pretrained")
         try:
             model = DetrForObjectDetection.from_pretrained(str(model_dir), local_files_only=True)
         except (OSError, ValueError) as e:
-            raise ValueError(f"{model_dir}: could not load a DetrForObjectDetection from it ({e})") from None
+            raise BadFileError(f"{model_dir}: could not load a DetrForObjectDetection from it ({e})") from None
         if model.config.d_model != DETR_FEATURE_DIM:
-            raise ValueError(f"{model_dir}: d_model is {model.config.d_model}; the field's rows hold "
+            raise BadFileError(f"{model_dir}: d_model is {model.config.d_model}; the field's rows hold "
                              f"{DETR_FEATURE_DIM}-d decoder features")
         self.label_map = _read_label_map(label_map)
         self.model_dir = model_dir
@@ -118,13 +119,13 @@ class TransformersDetr:
         for i in range(num_labels):
             target = _target_of(str(id2label.get(i, id2label.get(str(i), ""))), self.label_map)
             if target is not None and target not in CLASS_INDEX:
-                raise ValueError(f"label map sends model class {id2label.get(i)!r} to {target!r}, which is not one "
+                raise BadFileError(f"label map sends model class {id2label.get(i)!r} to {target!r}, which is not one "
                                  f"of the 22 target classes")
             m[i, CLASS_INDEX[target] if target is not None else NUM_CLASSES] = 1.0
             mapped += target is not None
         m[num_labels, NUM_CLASSES] = 1.0  # DETR's last logit is "no object"
         if mapped == 0:
-            raise ValueError(f"{self.model_dir}: none of the model's classes maps to a target class; give a "
+            raise BadFileError(f"{self.model_dir}: none of the model's classes maps to a target class; give a "
                              "label_map (e.g. COCO_LABEL_MAP for a COCO model)")
         return m
 
@@ -170,7 +171,7 @@ def _read_label_map(label_map: Mapping[str, str] | str | Path | None) -> dict[st
     path = Path(label_map)
     data = read_json(path, "label map file")
     if not isinstance(data, dict) or not all(isinstance(v, str) for v in data.values()):
-        raise ValueError(f"{path}: a label map is a JSON object {{model class name: target class name}}")
+        raise BadFileError(f"{path}: a label map is a JSON object {{model class name: target class name}}")
     return {str(k): v for k, v in data.items()}
 
 

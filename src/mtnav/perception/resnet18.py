@@ -21,6 +21,7 @@ import torch
 from torch import nn
 from torch.nn import functional as F
 
+from mtnav.errors import BadFileError, MissingFileError
 from mtnav.fileio import load_refusal
 
 INPUT_SIZE = 224
@@ -86,12 +87,12 @@ def load_resnet18(path: str | Path) -> ResNet18:
     try:
         state = torch.load(path, map_location="cpu", weights_only=True)
     except FileNotFoundError:
-        raise FileNotFoundError(f"{path}: no such ResNet-18 weight file") from None
+        raise MissingFileError(f"{path}: no such ResNet-18 weight file") from None
     except Exception as e:  # torch raises several types for a file that is not a weights-only checkpoint
-        raise ValueError(f"{path}: not a torch weights file that loads with weights_only=True "
+        raise BadFileError(f"{path}: not a torch weights file that loads with weights_only=True "
                          f"({load_refusal(e)})") from None
     if not isinstance(state, dict) or not all(isinstance(v, torch.Tensor) for v in state.values()):
-        raise ValueError(f"{path}: expected a state_dict (parameter name -> tensor), got {type(state).__name__}; "
+        raise BadFileError(f"{path}: expected a state_dict (parameter name -> tensor), got {type(state).__name__}; "
                          "save the network's state_dict(), not a training checkpoint")
     model = ResNet18()
     try:
@@ -103,7 +104,7 @@ def load_resnet18(path: str | Path) -> ResNet18:
             f"missing keys {missing[:8]}" if missing else "",
             f"unexpected keys {unexpected[:8]}" if unexpected else "",
         ) if part) or str(e).splitlines()[0]
-        raise ValueError(f"{path}: not a torchvision resnet18 state_dict ({detail})") from None
+        raise BadFileError(f"{path}: not a torchvision resnet18 state_dict ({detail})") from None
     return model.eval()
 
 

@@ -23,6 +23,7 @@ import time
 from pathlib import Path
 from typing import Any
 
+from mtnav.errors import OptionError
 from mtnav.train.common import default_threads
 
 TARGETS = {"batched_steps_per_s": 500.0, "ratio": 15.0, "rss_mb": 4096.0}
@@ -139,7 +140,7 @@ def bench_train_cli(args: argparse.Namespace) -> dict[str, Any]:
     options = list(getattr(args, "options", None) or [])
     preset = getattr(args, "preset", None) or "paper"
     if preset not in ("quick", "paper"):
-        raise ValueError(f"--preset must be quick or paper, got {preset!r}")
+        raise OptionError(f"--preset must be quick or paper, got {preset!r}")
     if data is not None and Path(data).is_dir():
         return bench_train(data, seconds, options, preset)
     from mtnav.offline.build import build_test_dataset

@@ -22,6 +22,7 @@ import torch
 from torch import nn
 
 from mtnav.contracts import META_METRICS
+from mtnav.errors import DataError, MissingFileError, MtnavError
 from mtnav.env.rewards import RewardConfig
 from mtnav.env.scenes import SceneProvider
 from mtnav.env.vector import VectorObjectNavEnv
@@ -32,8 +33,11 @@ TRAIN_METRICS = ("success", "spl", "reward", "ep_length")
 WINDOW = 200  # episodes the train-metrics average over
 
 
-class TrainingError(RuntimeError):
-    """The run had to stop (a non-finite loss, a crashed worker); the message says why and what was kept."""
+class TrainingError(MtnavError, RuntimeError):
+    """The run had to stop (a non-finite loss, a crashed worker); the message says why and what was kept.
+
+    Reported as the command's error, not a traceback: a crashed worker's own traceback is in the message.
+    """
 
 
 def pick_device(name: str) -> torch.device:
@@ -86,7 +90,7 @@ def latest_run_dir(cfg: TrainConfig, root: str | Path = "runs") -> Path:
     parent = Path(root) / cfg.run_name
     runs = sorted(p for p in parent.glob("*") if (p / "config.yaml").is_file()) if parent.is_dir() else []
     if not runs:
-        raise FileNotFoundError(f"--resume: no run of {cfg.run_name!r} under {parent} to resume; give --run-dir DIR")
+        raise MissingFileError(f"--resume: no run of {cfg.run_name!r} under {parent} to resume; give --run-dir DIR")
     return runs[-1]
 
 
@@ -241,7 +245,7 @@ def seen_class_episodes(specs: list, split: str) -> tuple[list, int]:
     seen = {CLASS_INDEX[c] for c in seen_classes(split)}
     kept = [s for s in specs if s.target in seen]
     if not kept:
-        raise ValueError(f"no validation episode has a seen class of the zero-shot split {split} as its goal")
+        raise DataError(f"no validation episode has a seen class of the zero-shot split {split} as its goal")
     return kept, len(specs) - len(kept)
 
 

@@ -18,6 +18,7 @@ from dataclasses import dataclass, field, fields
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
+from mtnav.errors import MissingFileError
 from mtnav.models.config import ConfigError, ModelConfig, is_model_option, parse_value
 from mtnav.options import typed_value
 from mtnav.models.presets import preset_config
@@ -273,7 +274,7 @@ def read_config(path: str | Path) -> TrainConfig:
     try:
         data = yaml.safe_load(path.read_text())
     except FileNotFoundError:
-        raise FileNotFoundError(f"{path}: no run config (is this a run folder?)") from None
+        raise MissingFileError(f"{path}: no run config (is this a run folder?)") from None
     except yaml.YAMLError as e:
         raise TrainConfigError(f"{path}: not readable YAML ({e})") from None
     if not isinstance(data, dict) or not isinstance(data.get("train"), dict):

@@ -27,6 +27,7 @@ from mtnav.train.config import TrainConfig
 from mtnav.env.rewards import RewardConfig
 from mtnav.env.scenes import SceneProvider, TaskScene
 from mtnav.env.vector import VectorObjectNavEnv
+from mtnav.errors import DataError, MissingFileError
 from mtnav.models.config import ModelConfig
 from mtnav.models.zeroshot import blind_objects
 from mtnav.offline.reader import OfflineDataset
@@ -44,7 +45,7 @@ def open_dataset(data: str | Path) -> OfflineDataset:
     """The dataset folder, or an error that says how to build the default one."""
     path = Path(data)
     if not path.is_dir():
-        raise FileNotFoundError(f"training option 'data': no dataset at {path}; build it with `mtnav data build "
+        raise MissingFileError(f"training option 'data': no dataset at {path}; build it with `mtnav data build "
                                 f"--out {path}` (or run `mtnav quickstart`, which builds data/ithor)")
     return OfflineDataset(path)
 
@@ -74,7 +75,7 @@ def train_scenes(dataset: OfflineDataset, rank: int = 0, world: int = 1) -> list
     """This rank's share of the training split (every ``world``-th scene), so ranks explore different scenes."""
     scenes = dataset.split_scenes("train")
     if not scenes:
-        raise ValueError(f"{dataset.root}: no training scenes (the train split is empty)")
+        raise DataError(f"{dataset.root}: no training scenes (the train split is empty)")
     share = scenes[rank::world] if len(scenes) >= world else scenes
     return share
 

@@ -14,6 +14,7 @@ from typing import Any
 import torch
 import torch.distributed as dist
 
+from mtnav.errors import AlreadyExistsError, NotAFolderError
 from mtnav.train.common import latest_run_dir, new_run_dir
 from mtnav.train.config import TrainConfig, TrainConfigError, read_config, write_config
 
@@ -29,11 +30,11 @@ def resolve_run(cfg: TrainConfig, run_dir: str | Path | None, resume: bool, chan
     A resumed run takes its saved config, ``data`` included, so ``--resume`` needs no options repeated.
     """
     if run_dir is not None and Path(run_dir).exists() and not Path(run_dir).is_dir():
-        raise NotADirectoryError(f"--run-dir {run_dir}: is a file, not a run folder")
+        raise NotAFolderError(f"--run-dir {run_dir}: is a file, not a run folder")
     if not resume:
         path = Path(run_dir) if run_dir is not None else new_run_dir(cfg, root)
         if (path / "config.yaml").exists():
-            raise FileExistsError(f"--run-dir {path}: already holds a run; add --resume to continue it, or give "
+            raise AlreadyExistsError(f"--run-dir {path}: already holds a run; add --resume to continue it, or give "
                                   "another --run-dir")
         return cfg, path
     path = Path(run_dir) if run_dir is not None else latest_run_dir(cfg, root)

@@ -23,6 +23,7 @@ from typing import Any
 
 import numpy as np
 
+from mtnav.errors import OptionError
 from mtnav.viz.topdown import save_png
 from mtnav.viz.episode import RecordedEpisode, RecordingError, thinking_cmap
 
@@ -41,7 +42,7 @@ def phase_summary(episodes: Iterable[RecordedEpisode | dict[str, Any]], thinking
                   scale: str = "zscore", where: str = "results") -> dict[str, Any]:
     """The per-phase table (see the module docstring) of recorded episodes (``RecordedEpisode`` or results dicts)."""
     if scale not in SCALES:
-        raise ValueError(f"scale must be one of {', '.join(SCALES)}, got {scale!r}")
+        raise OptionError(f"scale must be one of {', '.join(SCALES)}, got {scale!r}")
     eps = [e if isinstance(e, RecordedEpisode) else RecordedEpisode.from_dict(e, where) for e in episodes]
     with_acts = [e for e in eps if e.activations]
     if not with_acts:
@@ -49,7 +50,7 @@ def phase_summary(episodes: Iterable[RecordedEpisode | dict[str, Any]], thinking
                              "(evaluate a model checkpoint with record=True)")
     names = list(thinkings) if thinkings is not None else list(with_acts[0].activations)
     if not names:
-        raise ValueError("choose at least one thinking")
+        raise OptionError("choose at least one thinking")
     for e in with_acts:
         missing = [n for n in names if n not in e.activations]
         if missing:

@@ -13,6 +13,8 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
+from mtnav.errors import BadFileError, MissingFileError, OptionError
+
 SPLITS = ("val", "test")  # as mtnav.offline.episodes.EPISODE_SPLITS; kept literal so this module imports nothing
 
 
@@ -46,7 +48,7 @@ def _thinkings(args: argparse.Namespace) -> list[str] | None:
         return None
     names = [t.strip() for t in args.thinkings.split(",") if t.strip()]
     if not names:
-        raise ValueError("--thinkings: give at least one name")
+        raise OptionError("--thinkings: give at least one name")
     return names
 
 
@@ -60,21 +62,21 @@ def run(args: argparse.Namespace) -> int:
         return run_curves(args.what[1:], Path(args.out), args.metric)
     if args.what[0] == "summary":
         if len(args.what) != 2:
-            raise ValueError("usage: mtnav viz summary RESULTS.json [--out DIR]")
+            raise OptionError("usage: mtnav viz summary RESULTS.json [--out DIR]")
         return run_summary(Path(args.what[1]), Path(args.out), _thinkings(args), args.scale)
     if len(args.what) != 1:
-        raise ValueError(f"one checkpoint expected, got {len(args.what)} arguments ({' '.join(args.what)})")
+        raise OptionError(f"one checkpoint expected, got {len(args.what)} arguments ({' '.join(args.what)})")
     if args.data is None or args.episode is None:
-        raise ValueError("--data DIR and --episode ID are required to draw an episode")
+        raise OptionError("--data DIR and --episode ID are required to draw an episode")
     return run_episode(Path(args.what[0]), args)
 
 
 def run_episode(checkpoint: Path, args: argparse.Namespace) -> int:
     """Run one episode with recording and draw it."""
     if not checkpoint.is_file():
-        raise FileNotFoundError(f"CHECKPOINT {checkpoint}: no such checkpoint file")
+        raise MissingFileError(f"CHECKPOINT {checkpoint}: no such checkpoint file")
     if args.fps <= 0:
-        raise ValueError(f"--fps must be > 0, got {args.fps}")
+        raise OptionError(f"--fps must be > 0, got {args.fps}")
     from mtnav.evaluation.results import write_results
     from mtnav.evaluation.runner import evaluate
     from mtnav.offline.reader import OfflineDataset
@@ -85,7 +87,7 @@ def run_episode(checkpoint: Path, args: argparse.Namespace) -> int:
         from mtnav.viz.video import mp4_available
 
         if not mp4_available():
-            raise ValueError("--mp4 needs imageio's ffmpeg backend (pip install imageio-ffmpeg); use --gif")
+            raise OptionError("--mp4 needs imageio's ffmpeg backend (pip install imageio-ffmpeg); use --gif")
     results = evaluate(args.data, agent=str(checkpoint), split=args.split, episode_ids=[args.episode],
                        num_envs=1, record=True)
     ep = RecordedEpisode.from_dict(results["episodes"][0], f"episode {args.episode}")
@@ -116,13 +118,13 @@ def run_summary(path: Path, out: Path, thinkings: list[str] | None, scale: str) 
     from mtnav.viz.activations import format_summary, phase_summary, save_summary_png
 
     if not path.is_file():
-        raise FileNotFoundError(f"RESULTS {path}: no such file")
+        raise MissingFileError(f"RESULTS {path}: no such file")
     try:
         results = json.loads(path.read_text())
     except (json.JSONDecodeError, UnicodeDecodeError) as e:
-        raise ValueError(f"{path}: not a JSON results file ({e})") from None
+        raise BadFileError(f"{path}: not a JSON results file ({e})") from None
     if not isinstance(results, dict) or not isinstance(results.get("episodes"), list):
-        raise ValueError(f"{path}: not an mtnav eval results file (no 'episodes' list)")
+        raise BadFileError(f"{path}: not an mtnav eval results file (no 'episodes' list)")
     table = phase_summary(results["episodes"], thinkings, scale, where=str(path))
     print(format_summary(table))
     stem = out / f"{path.stem}_phases"
@@ -138,16 +140,16 @@ def run_curves(items: list[str], out: Path, metric: str) -> int:
     from mtnav.viz.curves import learning_curves
 
     if not items:
-        raise ValueError("usage: mtnav viz curves LABEL=RUN_DIR[,RUN_DIR...] ... --out FILE.png")
+        raise OptionError("usage: mtnav viz curves LABEL=RUN_DIR[,RUN_DIR...] ... --out FILE.png")
     runs: dict[str, list[Path]] = {}
     for item in items:
         label, sep, dirs = item.partition("=")
         if not sep or not label or not dirs:
-            raise ValueError(f"curves: want LABEL=RUN_DIR[,RUN_DIR...], got {item!r}")
+            raise OptionError(f"curves: want LABEL=RUN_DIR[,RUN_DIR...], got {item!r}")
         folders = [Path(d) for d in dirs.split(",") if d]
         missing = [str(f) for f in folders if not (f / "metrics" / "val.jsonl").is_file()]
         if missing:
-            raise FileNotFoundError(f"curves {label}: no metrics/val.jsonl in {', '.join(missing)}")
+            raise MissingFileError(f"curves {label}: no metrics/val.jsonl in {', '.join(missing)}")
         runs[label] = folders
     png = out if out.suffix == ".png" else out / "curves.png"
     path, data = learning_curves(png, runs, metric)

@@ -13,6 +13,7 @@ from typing import Any
 import numpy as np
 
 from mtnav.env.metrics import NEVER
+from mtnav.errors import MtnavError, UnknownNameError
 from mtnav.offline.keys import parse_key
 from mtnav.world.scene import Scene
 
@@ -27,7 +28,7 @@ def thinking_cmap(name: str, order: int = 0) -> str:
     return THINKING_CMAPS.get(name, _SPARE_CMAPS[order % len(_SPARE_CMAPS)])
 
 
-class RecordingError(ValueError):
+class RecordingError(MtnavError, ValueError):
     """An episode dict without (valid) per-step data."""
 
 
@@ -97,7 +98,7 @@ def find_episode(results: dict[str, Any], episode_id: str, where: str = "results
     for ep in results.get("episodes", []):
         if ep.get("episode_id") == episode_id:
             return RecordedEpisode.from_dict(ep, where)
-    raise KeyError(f"{where}: no episode {episode_id!r}")
+    raise UnknownNameError(f"{where}: no episode {episode_id!r}")
 
 
 def scene_map(data: Any) -> Scene:

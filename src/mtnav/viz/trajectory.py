@@ -23,7 +23,7 @@ import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 from matplotlib.figure import Figure  # noqa: E402
 
-from mtnav.viz.episode import RecordedEpisode, thinking_cmap  # noqa: E402
+from mtnav.viz.episode import RecordedEpisode, RecordingError, thinking_cmap  # noqa: E402
 from mtnav.viz.topdown import draw_scene, save_png  # noqa: E402
 from mtnav.world.scene import Scene  # noqa: E402
 
@@ -80,7 +80,7 @@ def episode_figure(ep: RecordedEpisode, scene: Scene, thinkings: Sequence[str] |
     names = list(ep.activations) if thinkings is None else list(thinkings)
     unknown = [n for n in names if n not in ep.activations]
     if unknown:
-        raise ValueError(f"episode {ep.episode_id}: no recorded activations for thinking {unknown[0]!r} "
+        raise RecordingError(f"episode {ep.episode_id}: no recorded activations for thinking {unknown[0]!r} "
                          f"(recorded: {', '.join(ep.activations) or 'none'})")
     cols = max(1, len(names))
     fig, axes = plt.subplots(2, cols, figsize=(3.3 * cols, 6.2), dpi=100, squeeze=False,

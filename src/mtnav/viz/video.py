@@ -21,6 +21,7 @@ import numpy as np  # noqa: E402
 from matplotlib.patches import Polygon  # noqa: E402
 
 from mtnav.constants import ACTIONS, DONE, FIELD_OF_VIEW, VISIBILITY_DISTANCE  # noqa: E402
+from mtnav.errors import OptionError
 from mtnav.fileio import atomic_path  # noqa: E402
 from mtnav.viz.episode import RecordedEpisode  # noqa: E402
 from mtnav.viz.topdown import draw_scene  # noqa: E402
@@ -109,11 +110,11 @@ def save_episode_video(path: str | Path, ep: RecordedEpisode, scene: Scene, fps:
     path = Path(path)
     kind = path.suffix.lower().lstrip(".")
     if kind not in VIDEO_FORMATS:
-        raise ValueError(f"{path}: a video is written as .gif or .mp4, not {path.suffix or 'no suffix'}")
+        raise OptionError(f"{path}: a video is written as .gif or .mp4, not {path.suffix or 'no suffix'}")
     if kind == "mp4" and not mp4_available():
-        raise ValueError(f"{path}: MP4 needs imageio's ffmpeg backend (pip install imageio-ffmpeg); write a .gif")
+        raise OptionError(f"{path}: MP4 needs imageio's ffmpeg backend (pip install imageio-ffmpeg); write a .gif")
     if fps <= 0:
-        raise ValueError(f"fps must be > 0, got {fps}")
+        raise OptionError(f"fps must be > 0, got {fps}")
     frames = episode_frames(ep, scene, view_size)
     with atomic_path(path) as tmp:
         if kind == "gif":

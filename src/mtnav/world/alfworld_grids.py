@@ -14,6 +14,7 @@ from pathlib import Path
 import numpy as np
 
 from mtnav.constants import ITHOR_SCENES
+from mtnav.errors import BadFileError, MissingFileError
 from mtnav.world.reachable_file import reachable_cells
 
 LAYOUT_SUFFIX = "-layout.npy"
@@ -45,7 +46,7 @@ def load_alfworld_reachable(layouts_dir: str | Path | None = None) -> dict[str, 
             )
     folder = Path(layouts_dir)
     if not folder.is_dir():
-        raise FileNotFoundError(f"{folder}: no such alfworld layouts folder")
+        raise MissingFileError(f"{folder}: no such alfworld layouts folder")
     out: dict[str, list[list[float]]] = {}
     for scene in ITHOR_SCENES:
         path = folder / f"{scene}{LAYOUT_SUFFIX}"
@@ -54,10 +55,10 @@ def load_alfworld_reachable(layouts_dir: str | Path | None = None) -> dict[str, 
         try:
             arr = np.load(path, allow_pickle=False)
         except ValueError as e:  # an object array (a pickle) or a damaged file
-            raise ValueError(f"{path}: not a plain numeric .npy array ({e})") from None
+            raise BadFileError(f"{path}: not a plain numeric .npy array ({e})") from None
         if arr.ndim != 2 or arr.shape[1] != 2 or not np.issubdtype(arr.dtype, np.number):
-            raise ValueError(f"{path}: want an (n, 2) numeric array of (x, z), got {arr.dtype} {arr.shape}")
+            raise BadFileError(f"{path}: want an (n, 2) numeric array of (x, z), got {arr.dtype} {arr.shape}")
         out[scene] = reachable_cells(arr.tolist(), str(path)).tolist()
     if not out:
-        raise FileNotFoundError(f"{folder}: no FloorPlan{{N}}{LAYOUT_SUFFIX} files")
+        raise MissingFileError(f"{folder}: no FloorPlan{{N}}{LAYOUT_SUFFIX} files")
     return out

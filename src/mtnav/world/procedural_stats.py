@@ -23,6 +23,7 @@ from functools import lru_cache
 import numpy as np
 
 from mtnav.constants import ROBOTHOR_ROOM, ROOM_TYPES, room_type_of
+from mtnav.errors import BadFileError
 from mtnav.world.reachability import WALL_MOUNTED_TYPES, walkable_extent
 from mtnav.world.scene import SceneObject
 from mtnav.world.thor import load_thor_scene, locate_receptacles, thor_scene_names
@@ -181,7 +182,7 @@ def _load_prior() -> dict[str, dict[str, int]]:
         raw = json.loads(path.read_text())
         return {rec: {obj: int(v["count"]) for obj, v in objs.items()} for rec, objs in raw.items()}
     except (json.JSONDecodeError, KeyError, TypeError, ValueError, AttributeError) as e:
-        raise ValueError(f"{path}: want {{receptacleType: {{objectType: {{count, p}}}}}} ({e!r})") from None
+        raise BadFileError(f"{path}: want {{receptacleType: {{objectType: {{count, p}}}}}} ({e!r})") from None
 
 
 @lru_cache(maxsize=1)

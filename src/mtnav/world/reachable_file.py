@@ -13,6 +13,7 @@ from pathlib import Path
 import numpy as np
 
 from mtnav.constants import GRID_SIZE
+from mtnav.errors import BadFileError
 from mtnav.fileio import read_json
 from mtnav.world.grid_cells import snap_cells
 
@@ -25,7 +26,7 @@ def load_reachable_json(path: str | Path) -> dict[str, list[list[float]]]:
     path = Path(path)
     data = read_json(path, "reachable-positions file")
     if not isinstance(data, dict):
-        raise ValueError(f"{path}: want an object {{scene: [[x, z], ...]}}, got a {type(data).__name__}")
+        raise BadFileError(f"{path}: want an object {{scene: [[x, z], ...]}}, got a {type(data).__name__}")
     for scene, cells in data.items():
         reachable_cells(cells, f"{path}: scene {scene!r}")
     return data
@@ -34,18 +35,18 @@ def load_reachable_json(path: str | Path) -> dict[str, list[list[float]]]:
 def reachable_cells(cells: object, where: str) -> np.ndarray:
     """The (n, 2) lattice positions of one scene's ``[[x, z], ...]`` list; ``where`` names it in errors."""
     if not isinstance(cells, (list, tuple)) or not cells:
-        raise ValueError(f"{where}: want a non-empty list of [x, z] cells, got {_short(cells)}")
+        raise BadFileError(f"{where}: want a non-empty list of [x, z] cells, got {_short(cells)}")
     out = np.empty((len(cells), 2), dtype=np.float64)
     for i, cell in enumerate(cells):
         if not isinstance(cell, (list, tuple)) or len(cell) != 2:
-            raise ValueError(f"{where}: entry {i} is not an [x, z] pair: {_short(cell)}")
+            raise BadFileError(f"{where}: entry {i} is not an [x, z] pair: {_short(cell)}")
         for k, v in enumerate(cell):
             if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v):
-                raise ValueError(f"{where}: entry {i} has a non-numeric or non-finite coordinate: {_short(cell)}")
+                raise BadFileError(f"{where}: entry {i} has a non-numeric or non-finite coordinate: {_short(cell)}")
             out[i, k] = v
         off = np.abs(out[i] / GRID_SIZE - np.round(out[i] / GRID_SIZE)).max() * GRID_SIZE
         if off > LATTICE_TOLERANCE:
-            raise ValueError(
+            raise BadFileError(
                 f"{where}: entry {i} {_short(cell)} is {off:.3f} m off the {GRID_SIZE} m grid "
                 f"(cells must be multiples of {GRID_SIZE}, as GetReachablePositions(gridSize={GRID_SIZE}) gives)"
             )

@@ -13,6 +13,7 @@ from pathlib import Path
 
 import numpy as np
 
+from mtnav.errors import BadFileError
 from mtnav.fileio import atomic_write_text, read_json
 
 SCENE_FILE = "scene.json"
@@ -65,7 +66,7 @@ class SceneObject:
                 is_open=bool(d.get("isOpen", False)), pickupable=bool(d.get("pickupable", False)),
             )
         except (KeyError, TypeError, ValueError, AttributeError) as e:
-            raise ValueError(f"{where}: malformed object ({e!r}): {str(d)[:160]}") from None
+            raise BadFileError(f"{where}: malformed object ({e!r}): {str(d)[:160]}") from None
 
     @classmethod
     def from_json(cls, d: dict, where: str = "") -> "SceneObject":
@@ -78,7 +79,7 @@ class SceneObject:
                 pickupable=bool(d.get("pickupable", False)),
             )
         except (KeyError, TypeError, ValueError) as e:
-            raise ValueError(f"{where}: malformed object entry ({e!r}): {d!r:.200}") from None
+            raise BadFileError(f"{where}: malformed object entry ({e!r}): {d!r:.200}") from None
 
 
 @dataclass
@@ -117,7 +118,7 @@ class Scene:
     @classmethod
     def from_json(cls, d: dict, where: str = "scene") -> "Scene":
         if not isinstance(d, dict):
-            raise ValueError(f"{where}: a scene file holds a JSON object, got a {type(d).__name__}")
+            raise BadFileError(f"{where}: a scene file holds a JSON object, got a {type(d).__name__}")
         try:
             reach = np.asarray(d.get("reachable", []), dtype=np.float64).reshape(-1, 2)
             return cls(
@@ -129,11 +130,11 @@ class Scene:
                 objects=[SceneObject.from_json(o, f"{where}: objects[{i}]") for i, o in enumerate(d["objects"])],
             )
         except KeyError as e:
-            raise ValueError(f"{where}: missing key {e.args[0]!r}") from None
+            raise BadFileError(f"{where}: missing key {e.args[0]!r}") from None
         except (TypeError, ValueError) as e:
             if str(e).startswith(where):
                 raise
-            raise ValueError(f"{where}: malformed scene ({e})") from None
+            raise BadFileError(f"{where}: malformed scene ({e})") from None
 
     def save(self, path: str | Path) -> None:
         atomic_write_text(path, json.dumps(self.to_json()))

@@ -23,6 +23,7 @@ from mtnav.constants import (
     AGENT_RADIUS, AGENT_Y_ITHOR, GRID_SIZE, ITHOR_SCENES, ROBOTHOR_TRAIN, ROBOTHOR_VAL, ROOM_OFFSET,
     ithor_room_type, room_type_of,
 )
+from mtnav.errors import BadFileError, MissingFileError, OptionError
 from mtnav.world.reachability import reconstruct_reachable
 from mtnav.world.reachable_file import load_reachable_json, reachable_cells
 from mtnav.world.scene import Scene, SceneObject
@@ -62,7 +63,7 @@ def _procthor_databases() -> Path:
         folder = Path(root) / "databases"
         if folder.is_dir():
             return folder
-    raise FileNotFoundError(
+    raise MissingFileError(
         f"procthor is installed but has no 'databases' folder under {list(spec.submodule_search_locations)}"
     )
 
@@ -71,7 +72,7 @@ def locate_metadata() -> Path:
     """Path of ``procthor/databases/ai2thor-object-metadata.json`` (43 MB, the layouts of all 195 scenes)."""
     path = _procthor_databases() / METADATA_FILE
     if not path.is_file():
-        raise FileNotFoundError(f"{path}: missing from the procthor package; reinstall it: {REINSTALL}")
+        raise MissingFileError(f"{path}: missing from the procthor package; reinstall it: {REINSTALL}")
     return path
 
 
@@ -79,7 +80,7 @@ def locate_receptacles() -> Path:
     """Path of ``procthor/databases/receptacles.json`` (object-in-receptacle frequencies, the placement prior)."""
     path = _procthor_databases() / RECEPTACLES_FILE
     if not path.is_file():
-        raise FileNotFoundError(f"{path}: missing from the procthor package; reinstall it: {REINSTALL}")
+        raise MissingFileError(f"{path}: missing from the procthor package; reinstall it: {REINSTALL}")
     return path
 
 
@@ -90,11 +91,11 @@ def metadata() -> dict[str, list[list[dict]]]:
     try:
         data = json.loads(path.read_text())
     except json.JSONDecodeError as e:
-        raise ValueError(f"{path}: not valid JSON ({e}); reinstall it: {REINSTALL}") from None
+        raise BadFileError(f"{path}: not valid JSON ({e}); reinstall it: {REINSTALL}") from None
     want = list(METADATA_KEY.values()) + [ROBOTHOR_KEY]
     missing = [k for k in want if k not in data]
     if missing:
-        raise ValueError(f"{path}: missing the scene lists {missing} (has {sorted(data)})")
+        raise BadFileError(f"{path}: missing the scene lists {missing} (has {sorted(data)})")
     return data
 
 
@@ -106,7 +107,7 @@ def thor_scene_names(which: str = "all") -> list[str]:
         return list(ROBOTHOR_SCENES)
     if which == "all":
         return list(ITHOR_SCENES) + list(ROBOTHOR_SCENES)
-    raise ValueError(f"unknown scene set {which!r}: choose ithor, robothor or all")
+    raise OptionError(f"unknown scene set {which!r}: choose ithor, robothor or all")
 
 
 def thor_objects(name: str) -> list[dict]:
@@ -115,7 +116,7 @@ def thor_objects(name: str) -> list[dict]:
     if name in ROBOTHOR_SCENES:
         return data[ROBOTHOR_KEY][ROBOTHOR_SCENES.index(name)]
     if name not in ITHOR_SCENES:
-        raise ValueError(
+        raise OptionError(
             f"unknown AI2-THOR scene {name!r}: the thor source has FloorPlan1-30, 201-230, 301-330, 401-430 and "
             f"RoboTHOR's FloorPlan_Train1_1 ... FloorPlan_Train12_5, FloorPlan_Val1_1 ... FloorPlan_Val3_5"
         )
