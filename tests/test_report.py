@@ -8,8 +8,10 @@ per-episode results with ``mtnav.env.aggregate`` and compare, and check the bad-
 from __future__ import annotations
 
 import json
+import logging
 import math
 import shutil
+from contextlib import contextmanager
 
 import numpy as np
 import pytest
@@ -26,6 +28,23 @@ EXPECTED_TABLES = ["table1", "table2", "table3", "table9", "table5", "table7", "
                    "table12"]
 
 
+@contextmanager
+def report_log():
+    """The lines the report logs (``mtnav.*`` loggers) while the block runs."""
+    lines: list[str] = []
+    handler = logging.Handler(logging.INFO)
+    handler.emit = lambda record: lines.append(record.getMessage())
+    logger = logging.getLogger("mtnav")
+    level = logger.level
+    logger.addHandler(handler)
+    logger.setLevel(logging.INFO)
+    try:
+        yield lines
+    finally:
+        logger.removeHandler(handler)
+        logger.setLevel(level)
+
+
 @pytest.fixture(scope="session")
 def glove(tmp_path_factory):
     """A GloVe text file with a 300-d vector for each class name (random, seeded): enough to build MT-ZS."""
@@ -39,8 +58,8 @@ def glove(tmp_path_factory):
 @pytest.fixture(scope="session")
 def smoke(tmp_path_factory, glove):
     out = tmp_path_factory.mktemp("report") / "smoke"
-    logs: list[str] = []
-    result = make_report("smoke", out, embeddings=str(glove), log=logs.append)
+    with report_log() as logs:
+        result = make_report("smoke", out, embeddings=str(glove))
     return out, result, logs
 
 
@@ -159,19 +178,19 @@ def test_figures_are_valid_images(smoke) -> None:
 def test_second_report_reuses_everything_and_partial_never_overwrites(smoke, glove) -> None:
     out, _, _ = smoke
     before = (out / "report.md").read_bytes()
-    logs: list[str] = []
-    again = make_report("smoke", out, embeddings=str(glove), log=logs.append)
+    with report_log() as logs:
+        again = make_report("smoke", out, embeddings=str(glove))
     assert again.complete and again.jobs == []  # nothing retrained or re-evaluated
     assert any("0 to run" in line for line in logs)
     before = (out / "report.md").read_bytes()
-    partial = make_report("smoke", out, embeddings=str(glove), only=["mt"], log=lambda s: None)
+    partial = make_report("smoke", out, embeddings=str(glove), only=["mt"])
     assert not partial.complete and partial.markdown == out / "report.partial.md"
     assert (out / "report.md").read_bytes() == before
 
 
 def test_no_train_refuses_missing_runs(tmp_path) -> None:
     with pytest.raises(MissingRunError, match=r"baseline seed 0: no finished run at .*runs/baseline/seed0"):
-        make_report("smoke", tmp_path / "r", allow_train=False, only=["baseline"], log=lambda s: None)
+        make_report("smoke", tmp_path / "r", allow_train=False, only=["baseline"])
 
 
 def test_mismatched_runs_are_refused(smoke, tmp_path, glove) -> None:
@@ -182,18 +201,18 @@ def test_mismatched_runs_are_refused(smoke, tmp_path, glove) -> None:
     shutil.rmtree(copy / "runs" / "doa" / "seed0")
     shutil.copytree(copy / "runs" / "mt" / "seed0", copy / "runs" / "doa" / "seed0")
     with pytest.raises(ExperimentError, match=r"runs/doa/seed0: this run was trained with another model .*thinkings"):
-        make_report("smoke", copy, embeddings=str(glove), only=["doa"], log=lambda s: None)
+        make_report("smoke", copy, embeddings=str(glove), only=["doa"])
     # the other zero-shot split
     shutil.rmtree(copy / "runs" / "mt_zs_18_4" / "seed0")
     shutil.copytree(copy / "runs" / "mt_zs_14_8" / "seed0", copy / "runs" / "mt_zs_18_4" / "seed0")
     with pytest.raises(ExperimentError, match="zs_split='14/8'"):
-        make_report("smoke", copy, embeddings=str(glove), only=["mt_zs_18_4"], log=lambda s: None)
+        make_report("smoke", copy, embeddings=str(glove), only=["mt_zs_18_4"])
     # another dataset
     marker = copy / "runs" / "mt" / "seed0" / "experiment.json"
     info = json.loads(marker.read_text())
     marker.write_text(json.dumps({**info, "dataset_fingerprint": "0123456789abcdef"}))
     with pytest.raises(ExperimentError, match="trained on another dataset"):
-        make_report("smoke", copy, embeddings=str(glove), only=["mt"], log=lambda s: None)
+        make_report("smoke", copy, embeddings=str(glove), only=["mt"])
 
 
 def test_experiment_and_budget_files_are_checked(tmp_path) -> None:
@@ -218,8 +237,8 @@ def test_experiment_and_budget_files_are_checked(tmp_path) -> None:
 
 def test_zero_shot_without_embeddings_is_left_out_and_said(tmp_path, monkeypatch) -> None:
     monkeypatch.setattr("mtnav.report.build.default_embeddings", lambda: None)
-    logs: list[str] = []
-    result = make_report("smoke", tmp_path / "r", only=["random"], log=logs.append)
+    with report_log() as logs:
+        result = make_report("smoke", tmp_path / "r", only=["random"])
     assert any("leaving out mt_zs_18_4, mt_zs_14_8" in line for line in logs)
     assert "**Not run:** mt_zs_18_4, mt_zs_14_8" in result.markdown.read_text()
 
@@ -234,7 +253,7 @@ def test_experiment_train_under_torchrun_lands_where_the_report_finds_it(tmp_pat
     from mtnav.report.build import prepare_datasets
 
     out = tmp_path / "r"
-    prepare_datasets(load_budget("smoke"), out, lambda s: None)
+    prepare_datasets(load_budget("smoke"), out)
     with socket.socket() as s:
         s.bind(("127.0.0.1", 0))
         port = s.getsockname()[1]
@@ -248,4 +267,4 @@ def test_experiment_train_under_torchrun_lands_where_the_report_finds_it(tmp_pat
     assert results["experiment"]["name"] == "baseline" and results["evaluated"] > 0
     # seed 0 passes the reuse checks; seed 1 was never trained
     with pytest.raises(MissingRunError, match="baseline seed 1: no finished run"):
-        make_report("smoke", out, allow_train=False, only=["baseline"], log=lambda s: None)
+        make_report("smoke", out, allow_train=False, only=["baseline"])

@@ -4,14 +4,16 @@ from __future__ import annotations
 
 import contextlib
 import json
+import logging
 import os
 import re
-import sys
 import tempfile
 from collections.abc import Iterator
 from pathlib import Path
 
 from mtnav.errors import BadFileError, MissingFileError
+
+log = logging.getLogger(__name__)
 
 # The temporary names ``atomic_path`` makes: ``.<name>.<8 random characters>.tmp`` (mkstemp's pattern).
 TEMP_RE = re.compile(r"^\..+\.[A-Za-z0-9_]{8}\.tmp$")
@@ -100,7 +102,7 @@ def exclusive_lock(folder: str | Path, holder: str = "another process") -> Itera
         try:
             fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
         except BlockingIOError:
-            print(f"{folder}: {holder} holds the lock on this folder; waiting for it to finish", file=sys.stderr)
+            log.warning("%s: %s holds the lock on this folder; waiting for it to finish", folder, holder)
             fcntl.flock(fd, fcntl.LOCK_EX)
         yield
     finally:

@@ -5,12 +5,15 @@ touches the others. Errors the user can fix (:class:`~mtnav.errors.MtnavError`: 
 files, datasets or runs that do not fit) print one line naming the file, key or option and exit with status 2
 instead of a traceback (set MTNAV_DEBUG=1 to see it), as does the operating system refusing a path (an ``OSError``
 that names a file: permission denied, no space left). Any other exception is a bug and keeps its traceback.
+The library reports progress through :mod:`logging` (``mtnav.*`` loggers); :func:`configure_logging` shows those
+records on stderr, one plain line each.
 """
 
 from __future__ import annotations
 
 import argparse
 import importlib
+import logging
 import os
 import sys
 from collections.abc import Sequence
@@ -60,7 +63,32 @@ def _version() -> str:
     return __version__
 
 
+class _StderrHandler(logging.StreamHandler):
+    """Writes each record to the ``sys.stderr`` of the moment (a test or a pipe may have replaced it)."""
+
+    @property
+    def stream(self):  # type: ignore[override]
+        return sys.stderr
+
+    @stream.setter
+    def stream(self, value) -> None:
+        pass
+
+
+def configure_logging() -> None:
+    """Show the library's log records (``mtnav.*``: progress of builds, reports, waits) as plain lines on stderr;
+    MTNAV_DEBUG=1 adds the debug records. Idempotent."""
+    logger = logging.getLogger("mtnav")
+    if not any(isinstance(h, _StderrHandler) for h in logger.handlers):
+        handler = _StderrHandler()
+        handler.setFormatter(logging.Formatter("%(message)s"))
+        logger.addHandler(handler)
+        logger.propagate = False
+    logger.setLevel(logging.DEBUG if os.environ.get("MTNAV_DEBUG") else logging.INFO)
+
+
 def main(argv: Sequence[str] | None = None) -> int:
+    configure_logging()
     parser = build_parser()
     args, extra = parser.parse_known_args(argv)
     if extra:

@@ -77,7 +77,7 @@ def run_train(args: argparse.Namespace) -> int:
                 raise MissingFileError(f"dataset {name} ({spec.folder(out)}) is missing: build it before torchrun, "
                                         f"e.g. `mtnav data build --out {spec.folder(out)}`")
     else:
-        prepare_datasets(budget, out, print)
+        prepare_datasets(budget, out)
     res = run_job(args.name, args.seed, budget.source, str(out), record=args.name == budget.figure_experiment, embeddings=args.embeddings)
     print(f"{args.name} seed {args.seed}: {res['action']}" + (f"; results {res['eval']}" if "eval" in res else ""))
     return 0

@@ -13,11 +13,12 @@ earlier run is left as it was. ``OUT/report.json`` (or ``report.partial.json``) 
 from __future__ import annotations
 
 import json
+import logging
 import os
 import platform
 import time
 import traceback
-from collections.abc import Callable, Sequence
+from collections.abc import Sequence
 from concurrent.futures import ProcessPoolExecutor, as_completed
 from dataclasses import asdict, dataclass, field
 from multiprocessing import get_context
@@ -31,6 +32,8 @@ from mtnav.fileio import atomic_write_text
 from mtnav.processes import die_with_parent
 from mtnav.report.markdown import table_markdown
 from mtnav.report.tables import Cell, Table, all_tables
+
+log = logging.getLogger(__name__)
 
 DIFFERENCES = (
     "Perception is computed from the real AI2-THOR scene layouts (procthor's metadata), not rendered: the image "
@@ -54,7 +57,7 @@ class ReportResult:
     jobs: list[dict[str, Any]] = field(default_factory=list)
 
 
-def prepare_datasets(budget: Budget, out: Path, log: Callable[[str], None]) -> dict[str, Path]:
+def prepare_datasets(budget: Budget, out: Path) -> dict[str, Path]:
     """Build (or finish) every dataset the budget's experiments use; complete scenes are skipped."""
     from mtnav.offline.build import BuildOptions, build_dataset
 
@@ -64,7 +67,7 @@ def prepare_datasets(budget: Budget, out: Path, log: Callable[[str], None]) -> d
         spec = budget.datasets[name]
         folder = spec.folder(out)
         report = build_dataset(folder, BuildOptions(scenes=list(spec.scenes) if spec.scenes else None))
-        log(f"dataset {name}: {folder} ({report.summary().splitlines()[0]})")
+        log.info(f"dataset {name}: {folder} ({report.summary().splitlines()[0]})")
         folders[name] = folder
     return folders
 
@@ -74,7 +77,7 @@ def _threads(jobs: int) -> int:
 
 
 def run_jobs(budget: Budget, out: Path, todo: list[tuple[Job, str]], jobs: int, allow_train: bool,
-             log: Callable[[str], None], embeddings: str | None = None) -> tuple[list[dict[str, Any]], list[str]]:
+             embeddings: str | None = None) -> tuple[list[dict[str, Any]], list[str]]:
     """Run the pending jobs; returns what each did and the failures (a failure never stops the others)."""
     threads = _threads(jobs)
     args = [(job.experiment, job.seed, budget.source, str(out), allow_train, threads,
@@ -87,7 +90,7 @@ def run_jobs(budget: Budget, out: Path, todo: list[tuple[Job, str]], jobs: int, 
     def note(res: dict[str, Any]) -> None:
         done.append(res)
         extra = f", trained {res['train_steps']:,} steps" if "train_steps" in res else ""
-        log(f"[{len(done) + len(failures)}/{len(todo)}] {res['experiment']} seed {res['seed']}: {res['action']}"
+        log.info(f"[{len(done) + len(failures)}/{len(todo)}] {res['experiment']} seed {res['seed']}: {res['action']}"
             f"{extra} in {res['seconds']:.0f} s (elapsed {time.perf_counter() - t0:.0f} s)")
 
     if jobs <= 1 or len(args) <= 1:
@@ -96,7 +99,7 @@ def run_jobs(budget: Budget, out: Path, todo: list[tuple[Job, str]], jobs: int, 
                 note(run_job(*a))
             except Exception as e:  # noqa: BLE001 — one failed job must not lose the others' results
                 failures.append(f"{a[0]} seed {a[1]}: {type(e).__name__}: {e}")
-                log(f"FAILED {failures[-1]}")
+                log.error("FAILED %s", failures[-1])
         return done, failures
     with ProcessPoolExecutor(max_workers=jobs, mp_context=get_context("spawn"), initializer=die_with_parent,
                              initargs=(os.getpid(),)) as pool:  # a killed report takes its jobs with it
@@ -107,7 +110,7 @@ def run_jobs(budget: Budget, out: Path, todo: list[tuple[Job, str]], jobs: int, 
                 note(fut.result())
             except Exception as e:  # noqa: BLE001
                 failures.append(f"{a[0]} seed {a[1]}: {type(e).__name__}: {e}")
-                log(f"FAILED {failures[-1]}")
+                log.error("FAILED %s", failures[-1])
     return done, failures
 
 
@@ -150,8 +153,7 @@ def hardware() -> str:
 
 
 def write_figures(budget: Budget, out: Path, tables: list[Table], data: dict[str, Path],
-                  recorded: dict[str, Any] | None, phases: dict[str, Any] | None,
-                  log: Callable[[str], None]) -> list[Path]:
+                  recorded: dict[str, Any] | None, phases: dict[str, Any] | None) -> list[Path]:
     from mtnav.report import figures
 
     folder = out / "figures"
@@ -175,7 +177,7 @@ def write_figures(budget: Budget, out: Path, tables: list[Table], data: dict[str
         exp = load_experiment(budget.figure_experiment)
         written += figures.episode_figures(folder, recorded, phases, data[exp.dataset])
     else:
-        log(f"no recorded evaluation of {budget.figure_experiment}: Figure 6 skipped")
+        log.warning(f"no recorded evaluation of {budget.figure_experiment}: Figure 6 skipped")
     return written
 
 
@@ -223,13 +225,12 @@ def default_embeddings() -> str | None:
 
 
 def make_report(preset: str, out: str | Path | None = None, jobs: int | None = None, allow_train: bool = True,
-                only: Sequence[str] | None = None, embeddings: str | None = None,
-                log: Callable[[str], None] = print) -> ReportResult:
+                only: Sequence[str] | None = None, embeddings: str | None = None) -> ReportResult:
     """Run what report preset ``preset`` needs and write it under ``out`` (default ``reports/<preset>``).
 
     ``embeddings``: the class embeddings of the zero-shot experiments (a GloVe ``.txt``/``.hdf5`` file or
     ``minilm``); without one (and without the ``minilm`` package) those experiments are left out and the report
-    says so.
+    says so. Progress goes to this module's logger (``mtnav report`` shows it on stderr).
     """
     t0 = time.perf_counter()
     budget = load_budget(preset)
@@ -249,8 +250,8 @@ def make_report(preset: str, out: str | Path | None = None, jobs: int | None = N
         raise ExperimentError(f"--embeddings {embeddings}: no such file (a GloVe .txt/.hdf5 file, or minilm)")
     left_out = [] if embeddings else [e for e in budget.experiments if load_experiment(e).zero_shot]
     if left_out:
-        log(f"leaving out {', '.join(left_out)}: zero-shot needs class embeddings (--embeddings GLOVE|minilm)")
-    data = prepare_datasets(budget, out, log)
+        log.warning(f"leaving out {', '.join(left_out)}: zero-shot needs class embeddings (--embeddings GLOVE|minilm)")
+    data = prepare_datasets(budget, out)
     fingerprints = {name: dataset_fingerprint(path) for name, path in data.items()}
     wanted = [Job(e, s) for e in budget.experiments if (not only or e in only) and e not in left_out
               for s in budget.seeds_of(e)]
@@ -261,11 +262,11 @@ def make_report(preset: str, out: str | Path | None = None, jobs: int | None = N
         figure = job.experiment == budget.figure_experiment and job.seed == budget.seeds[0]
         if action != "reuse" or (figure and not recorded_path(out, job).is_file()):
             todo.append((job, action))
-    log(f"report {budget.name}: {len(wanted)} (experiment, seed) jobs, {len(todo)} to run, {jobs} at a time, "
+    log.info(f"report {budget.name}: {len(wanted)} (experiment, seed) jobs, {len(todo)} to run, {jobs} at a time, "
         f"output {out}")
     # the longest first: training before evaluation-only jobs
     todo.sort(key=lambda ja: {"train": 0, "resume": 1, "eval": 2, "reuse": 3}[ja[1]])
-    done, failures = run_jobs(budget, out, todo, jobs, allow_train, log, embeddings)
+    done, failures = run_jobs(budget, out, todo, jobs, allow_train, embeddings)
     evals, missing_by_exp = load_evals(budget, out, skip=left_out)
     missing = [f"{e} {s}" for e, seeds in missing_by_exp.items() for s in seeds]
     tables = all_tables(evals, missing_by_exp)
@@ -279,10 +280,10 @@ def make_report(preset: str, out: str | Path | None = None, jobs: int | None = N
         phases = phase_summary(recorded["episodes"], where=str(rec))
     figs = []
     try:
-        figs = write_figures(budget, out, tables, data, recorded, phases, log)
+        figs = write_figures(budget, out, tables, data, recorded, phases)
     except Exception as e:  # noqa: BLE001 — a figure must not cost the tables
         failures.append(f"figures: {type(e).__name__}: {e}")
-        log(f"FAILED figures: {e}\n{traceback.format_exc()}")
+        log.error("FAILED figures: %s\n%s", e, traceback.format_exc())
         complete = False
     if phases is not None:
         from mtnav.viz.activations import format_summary

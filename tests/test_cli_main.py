@@ -1,8 +1,10 @@
-"""User errors (MtnavError) are one line and exit 2; any other exception is a bug and keeps its traceback."""
+"""The console script: user errors (MtnavError) are one line and exit 2, any other exception keeps its traceback;
+the library's log records are shown as plain lines on stderr."""
 
 from __future__ import annotations
 
 import argparse
+import logging
 
 import pytest
 
@@ -47,3 +49,11 @@ def test_user_error_classes_keep_their_builtin_bases() -> None:
                          (ConfigError, ValueError), (TrainConfigError, ValueError), (DatasetError, ValueError),
                          (ExperimentError, ValueError)):
         assert issubclass(cls, MtnavError) and issubclass(cls, builtin), cls
+
+
+def test_library_log_records_are_plain_lines_on_stderr(capsys) -> None:
+    cli.configure_logging()
+    cli.configure_logging()  # idempotent: one handler
+    logging.getLogger("mtnav.report.build").info("report smoke: 24 (experiment, seed) jobs, 0 to run")
+    logging.getLogger("mtnav.fileio").debug("not shown without MTNAV_DEBUG")
+    assert capsys.readouterr().err == "report smoke: 24 (experiment, seed) jobs, 0 to run\n"
