@@ -21,6 +21,6 @@ def shared_thor() -> Path:
 @pytest.fixture(scope="session")
 def test_dataset(tmp_path_factory) -> Path:
     """The 4-scene dataset built from the real iTHOR layouts (thor source, reconstructed grids), once per run."""
-    from mtnav.offline.build import build_test_dataset
+    from mtnav.testing.datasets import build_test_dataset
 
     return build_test_dataset(tmp_path_factory.mktemp("data") / "ithor4")

@@ -10,7 +10,8 @@ import sys
 import numpy as np
 import pytest
 
-from mtnav.offline.build import TEST_SCENES, BuildOptions, build_dataset, resolve_scenes
+from mtnav.offline.build import BuildOptions, build_dataset, resolve_scenes
+from mtnav.testing.datasets import TEST_SCENES
 from mtnav.offline.check import check_dataset
 from mtnav.offline.reader import COMPLETE_MARKER, OfflineDataset
 

@@ -10,7 +10,7 @@ from mtnav.offline.check import check_dataset
 from mtnav.offline.reader import OfflineDataset
 from mtnav.perception.extractors import GroundTruthDetector, LiveFeatureExtractor
 from mtnav.perception.resnet18 import ResNet18, ResNet18Extractor
-from mtnav.world.standin_controller import StandInController
+from mtnav.testing.standin_controller import StandInController
 
 from test_live_crawl import tiny_scene  # a 3-cell kitchen whose visibility the live tests work out by hand
 

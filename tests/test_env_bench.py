@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 from mtnav.env.bench import TARGETS, bench_env
-from mtnav.env.toy import write_toy_dataset
+from mtnav.testing.toy import write_toy_dataset
 
 
 def test_bench_env_reports_figures_and_targets(tmp_path, capsys):

@@ -1,4 +1,4 @@
-"""ObjectNavEnv on the toy corridor (mtnav.env.toy): protocol, observation, rewards on scripted walks, check_env."""
+"""ObjectNavEnv on the toy corridor (mtnav.testing.toy): protocol, observation, rewards on scripted walks, check_env."""
 
 from __future__ import annotations
 
@@ -14,7 +14,7 @@ from mtnav.env.config import TaskConfig
 from mtnav.env.episodes import EpisodeSpec
 from mtnav.env.rewards import RewardConfig
 from mtnav.env.task import ObjectNavEnv
-from mtnav.env.toy import BOWL, SINK, toy_scene, toy_state
+from mtnav.testing.toy import BOWL, SINK, toy_scene, toy_state
 
 M, L, R, D = MOVE_AHEAD, ROTATE_LEFT, ROTATE_RIGHT, DONE
 START = toy_state(0, 90, 0)  # first cell, facing east (a wall), looking ahead

@@ -10,7 +10,7 @@ from mtnav.env.config import TaskConfig
 from mtnav.env.episodes import sample_training_episode
 from mtnav.env.scenes import SceneProvider
 from mtnav.env.task import ObjectNavEnv
-from mtnav.env.toy import BOWL, toy_scene, toy_state
+from mtnav.testing.toy import BOWL, toy_scene, toy_state
 from mtnav.env.transition import transition
 from mtnav.env.vector import VectorObjectNavEnv
 from mtnav.offline.reader import OfflineDataset

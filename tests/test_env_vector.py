@@ -10,7 +10,7 @@ from mtnav.constants import DONE, MOVE_AHEAD, ROTATE_LEFT, ROTATE_RIGHT
 from mtnav.env.config import TaskConfig
 from mtnav.env.episodes import EpisodeSpec
 from mtnav.env.task import ObjectNavEnv
-from mtnav.env.toy import BOWL, SINK, toy_scene, toy_state
+from mtnav.testing.toy import BOWL, SINK, toy_scene, toy_state
 from mtnav.env.vector import VectorObjectNavEnv
 
 M, L, R, D = MOVE_AHEAD, ROTATE_LEFT, ROTATE_RIGHT, DONE

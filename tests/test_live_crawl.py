@@ -20,7 +20,7 @@ from mtnav.world.live import (
     objects_from_metadata,
 )
 from mtnav.world.scene import Scene, SceneObject
-from mtnav.world.standin_controller import CAMERA_HEIGHT, StandInController
+from mtnav.testing.standin_controller import CAMERA_HEIGHT, StandInController
 
 AGENT_Y = 0.9009995
 CAM = AGENT_Y + CAMERA_HEIGHT

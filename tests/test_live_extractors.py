@@ -15,7 +15,7 @@ from mtnav.perception.resnet18 import (
     IMAGENET_MEAN, IMAGENET_STD, ResNet18, ResNet18Extractor, load_resnet18, preprocess_frames,
 )
 from mtnav.world.live import crawl_scene
-from mtnav.world.standin_controller import StandInController
+from mtnav.testing.standin_controller import StandInController
 from test_live_crawl import BOWL, C1, TV, state, tiny_scene
 
 

@@ -1,4 +1,4 @@
-"""The eval runner and ``mtnav eval`` on a toy dataset written in the field's layout (mtnav.env.toy)."""
+"""The eval runner and ``mtnav eval`` on a toy dataset written in the field's layout (mtnav.testing.toy)."""
 
 from __future__ import annotations
 
@@ -12,7 +12,7 @@ import torch
 
 from mtnav.cli.main import main
 from mtnav.constants import DONE
-from mtnav.env.toy import write_toy_dataset
+from mtnav.testing.toy import write_toy_dataset
 from mtnav.evaluation import checkpoints
 from mtnav.evaluation.runner import evaluate
 

@@ -12,7 +12,7 @@ from mtnav.env.scenes import SceneProvider
 from mtnav.env.task import ObjectNavEnv
 from mtnav.env.vector import VectorObjectNavEnv
 from mtnav.evaluation.runner import evaluate
-from mtnav.offline.build import TEST_SCENES, build_test_dataset
+from mtnav.testing.datasets import TEST_SCENES, build_test_dataset
 from mtnav.offline.reader import OfflineDataset
 
 

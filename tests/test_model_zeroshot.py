@@ -23,7 +23,6 @@ from mtnav.models.zeroshot import (
     ROOM_GOALS,
     UNSEEN_BY_ROOM,
     blind_objects,
-    blind_observation,
     seen_classes,
     seen_goals,
     unseen_classes,
@@ -53,8 +52,7 @@ def test_blinding_zeroes_exactly_the_unseen_rows() -> None:
     unseen = [CLASS_INDEX[c] for c in unseen_classes("18/4")]
     seen = [i for i in range(22) if i not in unseen]
     assert not blind[:, unseen].any() and np.array_equal(blind[:, seen], objects[:, seen])
-    as_tensor = blind_observation({"objects": torch.from_numpy(objects), "target": 3}, "18/4")
-    assert torch.equal(as_tensor["objects"], torch.from_numpy(blind)) and as_tensor["target"] == 3
+    assert torch.equal(blind_objects(torch.from_numpy(objects), "18/4"), torch.from_numpy(blind))
     with pytest.raises(ValueError, match="zero-shot split '9/13'"):
         blind_objects(objects, "9/13")
 

@@ -10,8 +10,7 @@ import pytest
 from mtnav.perception.hashing import mix, mix_int, normal, pose_keys, stable_seed, uniform
 from mtnav.perception.noise import NoiseModel
 from mtnav.perception.vocabulary import (
-    CEILING, FLOOR, N_CODES, N_DEPTH_BINS, OTHER, SURFACE_CLASSES, WALL, decode_view_code, depth_bin, surface_class,
-    view_code,
+    CEILING, FLOOR, N_CODES, N_DEPTH_BINS, OTHER, SURFACE_CLASSES, WALL, depth_bin, surface_class, view_code,
 )
 
 
@@ -56,7 +55,7 @@ def test_vocabulary_codes_and_depth_bins():
     assert depth_bin(np.array([0.0, 0.74, 0.75, 1.49, 1.5, 5.25, 30.0])).tolist() == [0, 0, 1, 1, 2, 7, 7]
     codes = view_code(np.array([WALL, CEILING]), np.array([1.6, 0.1]))
     assert codes.dtype == np.uint16 and codes.tolist() == [WALL * N_DEPTH_BINS + 2, CEILING * N_DEPTH_BINS]
-    s, b = decode_view_code(codes)
+    s, b = codes // N_DEPTH_BINS, codes % N_DEPTH_BINS  # the code's two parts
     assert s.tolist() == [WALL, CEILING] and b.tolist() == [2, 0]
     assert N_CODES == 160 * 8 and len(SURFACE_CLASSES) < 160
 

@@ -29,11 +29,6 @@ def register_checkpoint_format(format_tag: str, loader: AgentLoader) -> None:
     _LOADERS[format_tag] = loader
 
 
-def known_formats() -> list[str]:
-    _import_loader_modules()
-    return sorted(_LOADERS)
-
-
 def _import_loader_modules() -> None:
     for name in LOADER_MODULES:
         try:

@@ -28,11 +28,6 @@ def unseen_mask(split: str) -> np.ndarray:
     return mask
 
 
-def blind_observation(obs: dict[str, Objects], split: str) -> dict[str, Objects]:
-    """A copy of a (batched) observation whose ``objects`` have the unseen classes' rows zeroed."""
-    return {**obs, "objects": blind_objects(obs["objects"], split)}
-
-
 def blind_objects(objects: Objects, split: str) -> Objects:
     """A copy of ``objects`` ``(..., 22, 262)`` with the unseen classes' rows zeroed (training-time detector)."""
     mask = unseen_mask(split)

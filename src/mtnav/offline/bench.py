@@ -17,7 +17,8 @@ from pathlib import Path
 
 import numpy as np
 
-from mtnav.offline.build import BuildOptions, build_dataset, build_test_dataset
+from mtnav.offline.build import BuildOptions, build_dataset
+from mtnav.testing.datasets import build_test_dataset
 from mtnav.offline.reader import OfflineDataset
 
 

@@ -45,8 +45,6 @@ SCENE_GROUPS: dict[str, tuple[str, ...]] = {
     **{room: tuple(s for s in ITHOR_SCENES if room_type_of(s) == room) for room in ROOM_TYPES},
     **{split: tuple(scenes_for_split(split)) for split in ("train", "val", "test")},
 }
-# The small dataset the test suite builds: one scene of each split, two room types, small floors.
-TEST_SCENES: tuple[str, ...] = ("FloorPlan1", "FloorPlan402", "FloorPlan21", "FloorPlan424")
 
 
 @dataclass
@@ -322,12 +320,4 @@ def _progress(total: int, enabled: bool, unit: str):
     return tqdm(total=total, unit=unit, desc="build", dynamic_ncols=True)
 
 
-def build_test_dataset(root: str | Path, seed: int = 0, episodes_per_scene: int = 20) -> Path:
-    """The small 4-scene dataset the tests use (one scene each of train kitchen/bathroom, val, test)."""
-    build_dataset(root, BuildOptions(scenes=list(TEST_SCENES), seed=seed, episodes_per_scene=episodes_per_scene,
-                                     workers=1))
-    return Path(root)
-
-
-__all__ = ["BuildOptions", "BuildReport", "build_dataset", "build_one", "build_test_dataset", "resolve_scenes",
-           "TEST_SCENES", "DenseArrays"]
+__all__ = ["BuildOptions", "BuildReport", "build_dataset", "build_one", "resolve_scenes", "DenseArrays"]

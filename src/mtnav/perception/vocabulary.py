@@ -56,9 +56,3 @@ def depth_bin(depth: np.ndarray) -> np.ndarray:
 def view_code(surface: np.ndarray, depth: np.ndarray) -> np.ndarray:
     """``surface * N_DEPTH_BINS + depth_bin(depth)`` as uint16."""
     return (np.asarray(surface, dtype=np.uint16) * N_DEPTH_BINS + depth_bin(depth)).astype(np.uint16)
-
-
-def decode_view_code(codes: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """(surface class, depth bin) of view codes."""
-    codes = np.asarray(codes)
-    return codes // N_DEPTH_BINS, codes % N_DEPTH_BINS

@@ -143,7 +143,7 @@ def bench_train_cli(args: argparse.Namespace) -> dict[str, Any]:
         raise OptionError(f"--preset must be quick or paper, got {preset!r}")
     if data is not None and Path(data).is_dir():
         return bench_train(data, seconds, options, preset)
-    from mtnav.offline.build import build_test_dataset
+    from mtnav.testing.datasets import build_test_dataset
 
     with tempfile.TemporaryDirectory(prefix="mtnav-bench-") as tmp:
         return bench_train(build_test_dataset(Path(tmp) / "ds"), seconds, options, preset)

@@ -13,7 +13,7 @@ from typing import Any
 import numpy as np
 
 from mtnav.env.metrics import NEVER
-from mtnav.errors import MtnavError, UnknownNameError
+from mtnav.errors import MtnavError
 from mtnav.offline.keys import parse_key
 from mtnav.world.scene import Scene
 
@@ -93,12 +93,6 @@ class RecordedEpisode:
         return [o.object_id for o in scene.objects if o.object_type == self.target]
 
 
-def find_episode(results: dict[str, Any], episode_id: str, where: str = "results") -> RecordedEpisode:
-    """The recorded episode ``episode_id`` of a results dict."""
-    for ep in results.get("episodes", []):
-        if ep.get("episode_id") == episode_id:
-            return RecordedEpisode.from_dict(ep, where)
-    raise UnknownNameError(f"{where}: no episode {episode_id!r}")
 
 
 def scene_map(data: Any) -> Scene:

@@ -34,7 +34,7 @@ visibilityDistance=1.5, fieldOfView=90, width=300, height=300``, and ``platform=
 an X server. ``snapToGrid`` must be False: ai2thor refuses it with a 45-degree rotation step, and every pose is
 teleported to exactly anyway. Use ``renderInstanceSegmentation=True`` for ``GroundTruthDetector``'s boxes.
 
-This module has been tested only against ``mtnav.world.standin_controller.StandInController``; it has not been run
+This module has been tested only against ``mtnav.testing.standin_controller.StandInController``; it has not been run
 against the Unity simulator in this project's development environment.
 """
 

@@ -1,5 +1,8 @@
 """A stand-in for AI2-THOR's ``Controller`` that answers from a ``Scene``, to test and demo the ``live`` source.
 
+``mtnav.world.live.crawl_scene(StandInController(scene), name)`` runs the live crawler without the simulator, so
+an extractor or a change to the crawler can be tried anywhere.
+
 The Unity simulator cannot run everywhere (it downloads a build and needs a GPU or X server), so the crawler in
 ``mtnav.world.live`` is exercised against this class. It speaks the subset of the ai2thor 5.0 API the crawler
 uses, with the same names and argument conventions: ``reset(scene=...)``, ``step(action=..., **args)`` returning an
