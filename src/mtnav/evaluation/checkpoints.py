@@ -18,7 +18,7 @@ from mtnav.errors import CheckpointError, MissingFileError
 from mtnav.evaluation.agents import Agent, AgentContext
 
 AgentLoader = Callable[[Path, dict[str, Any], AgentContext], Agent]
-LOADER_MODULES: tuple[str, ...] = ("mtnav.models.agent",)  # modules that register checkpoint formats
+LOADER_MODULES: tuple[str, ...] = ("mtnav.evaluation.policy_agent",)  # modules that register checkpoint formats
 _LOADERS: dict[str, AgentLoader] = {}
 
 

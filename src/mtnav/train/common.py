@@ -229,7 +229,7 @@ class Validator:
     def __call__(self, model: nn.Module) -> dict[str, Any]:
         from mtnav.env.aggregate import aggregate
         from mtnav.evaluation.runner import run_episodes
-        from mtnav.models.agent import PolicyAgent
+        from mtnav.evaluation.policy_agent import PolicyAgent
 
         clone = copy.deepcopy(model).cpu()
         agent = PolicyAgent(clone, self.env.num_envs, greedy=True, seed=self.seed)

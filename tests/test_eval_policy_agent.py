@@ -9,7 +9,7 @@ import sys
 import numpy as np
 import torch
 
-from mtnav.models.agent import PolicyAgent
+from mtnav.evaluation.policy_agent import PolicyAgent
 from mtnav.models.checkpoint import save_checkpoint
 from mtnav.models.policy import build_policy
 from mtnav.models.presets import preset_config
