@@ -236,7 +236,7 @@ def test_experiment_and_budget_files_are_checked(tmp_path) -> None:
 
 
 def test_zero_shot_without_embeddings_is_left_out_and_said(tmp_path, monkeypatch) -> None:
-    monkeypatch.setattr("mtnav.report.build.default_embeddings", lambda: None)
+    monkeypatch.setattr("mtnav.experiments.schedule.default_embeddings", lambda: None)
     with report_log() as logs:
         result = make_report("smoke", tmp_path / "r", only=["random"])
     assert any("leaving out mt_zs_18_4, mt_zs_14_8" in line for line in logs)
@@ -250,7 +250,7 @@ def test_experiment_train_under_torchrun_lands_where_the_report_finds_it(tmp_pat
     import subprocess
     import sys
 
-    from mtnav.report.build import prepare_datasets
+    from mtnav.experiments.schedule import prepare_datasets
 
     out = tmp_path / "r"
     prepare_datasets(load_budget("smoke"), out)

@@ -67,7 +67,7 @@ def run_train(args: argparse.Namespace) -> int:
 
     from mtnav.experiments.runner import run_job
     from mtnav.experiments.spec import load_budget
-    from mtnav.report.build import prepare_datasets
+    from mtnav.experiments.schedule import prepare_datasets
 
     budget = load_budget(args.budget)
     out = Path(args.out) if args.out else Path("reports") / budget.name
