@@ -29,14 +29,13 @@ from torch import nn
 
 from mtnav.env.scenes import SceneProvider
 from mtnav.env.task import ObjectNavEnv
-from mtnav.models.checkpoint import CheckpointError
 from mtnav.models.policy import build_policy
-from mtnav.train.common import EpisodeStats, RunLogger, TrainingError, Validator, better, write_summary
+from mtnav.train.bookkeeping import RunBook
+from mtnav.train.common import TrainingError
 from mtnav.train.config import TrainConfig
 from mtnav.train.envs import SeenGoalsProvider, class_embeddings, observation_tensors, open_dataset, train_task
 from mtnav.train.losses import a2c_loss
 from mtnav.processes import die_with_parent
-from mtnav.train.state import load_latest_train_state, save_best, save_train_state
 from mtnav.train.storage import gae
 
 POLL_S = 0.2
@@ -163,14 +162,11 @@ class A3CTrainer:
         self.ctx = mp.get_context("spawn")
         self.counters = self.ctx.Array("q", 3, lock=False)  # steps, episodes started, episodes ended
         self.lock = self.ctx.Lock()
-        self.best: dict[str, Any] | None = None
-        self.last_ckpt: Path | None = None
+        self.book = RunBook(cfg, run_dir)
         if resume:
             self._resume()
         self.dataset = open_dataset(cfg.data)
-        self.validator = Validator(self.dataset, cfg, cfg.seed) if run_dir is not None else None
-        self.logger = RunLogger(run_dir, cfg, int(self.counters[0]), resume=resume)
-        self.stats = EpisodeStats()
+        self.book.open(self.dataset, self.steps, resume)
 
     @property
     def steps(self) -> int:
@@ -179,11 +175,6 @@ class A3CTrainer:
     @property
     def episodes(self) -> int:
         return int(self.counters[2])
-
-    def _finished(self) -> bool:
-        cfg = self.cfg
-        return (cfg.total_steps > 0 and self.steps >= cfg.total_steps) or (
-            cfg.total_episodes > 0 and self.episodes >= cfg.total_episodes)
 
     def _start(self) -> tuple[Any, Any, list]:
         stop = self.ctx.Event()
@@ -226,32 +217,28 @@ class A3CTrainer:
         next_val = (self.steps // cfg.val_interval + 1) * cfg.val_interval if cfg.val_interval else None
         next_ckpt = (self.steps // cfg.ckpt_interval + 1) * cfg.ckpt_interval if cfg.ckpt_interval else None
         try:
-            while not self._finished():
+            while not self.book.finished(self.steps, self.episodes):
                 self._drain(reports, procs)
                 now = time.perf_counter()
                 if now - last_log > 1.0:
                     last_log = now
-                    self._log((self.steps - steps0) / max(now - t0, 1e-9))
+                    self.book.log(self.steps, self.episodes, (self.steps - steps0) / max(now - t0, 1e-9))
                 if next_val is not None and self.steps >= next_val:
                     next_val += cfg.val_interval
-                    self._validate()
+                    self.book.validate(self.steps, self.model, self._extra)
                 if next_ckpt is not None and self.steps >= next_ckpt:
                     next_ckpt += cfg.ckpt_interval
-                    self._checkpoint()
+                    self.book.checkpoint(self.steps, self.model, self._extra)
                 time.sleep(POLL_S)
         finally:
             self._stop(stop, procs)
         self._drain(reports, procs, finished=True)
         seconds = time.perf_counter() - t0
-        final_val = self._validate()
-        self._checkpoint()
-        self.logger.close()
-        out = {"steps": self.steps, "episodes": self.episodes, "seconds": seconds,
-               "steps_per_s": (self.steps - steps0) / max(seconds, 1e-9), "val": final_val, "best_val": self.best,
-               "checkpoint": str(self.last_ckpt) if self.last_ckpt else None}
-        if self.run_dir is not None:
-            write_summary(self.run_dir, out)
-        return out
+        final_val = self.book.validate(self.steps, self.model, self._extra)
+        self.book.checkpoint(self.steps, self.model, self._extra)
+        self.book.close()
+        return self.book.finish({"steps": self.steps, "episodes": self.episodes, "seconds": seconds,
+                                 "steps_per_s": (self.steps - steps0) / max(seconds, 1e-9), "val": final_val})
 
     def _drain(self, reports: Any, procs: list, finished: bool = False) -> None:
         """Collect worker reports; stop the run when a worker failed or died."""
@@ -262,59 +249,29 @@ class A3CTrainer:
                 break
             if kind == "error":
                 raise TrainingError(f"A3C worker {rank} crashed; the run stopped (last checkpoint: "
-                                    f"{self.last_ckpt or 'none'}):\n{payload}")
-            ep = payload
-            self.stats.add(ep)
+                                    f"{self.book.last_ckpt or 'none'}):\n{payload}")
+            self.book.stats.add(payload)
         if finished:
             return
         for k, p in enumerate(procs):
             if p.exitcode is not None:
                 raise TrainingError(f"A3C worker {k} (pid {p.pid}) exited with code {p.exitcode} before the run "
-                                    f"ended; the run stopped (last checkpoint: {self.last_ckpt or 'none'})")
-
-    def _log(self, fps: float) -> None:
-        means = self.stats.means()
-        self.logger.scalars(self.steps, means, "train-metrics")
-        self.logger.scalars(self.steps, {"fps": fps, "episodes": self.episodes}, "train-misc")
-        self.logger.line("train", {"step": self.steps, "episodes": self.episodes, "fps": fps, **means})
-        self.logger.progress(self.steps, fps, self.episodes, means.get("success"))
-
-    def _validate(self) -> dict[str, Any] | None:
-        if self.validator is None:
-            return None
-        summary = self.validator(self.model)
-        self.logger.scalars(self.steps, {k: v for k, v in summary.items() if isinstance(v, float)}, "valid-metrics")
-        self.logger.line("val", {"step": self.steps, **summary})
-        if better(summary, self.best):
-            self.best = {"step": self.steps, **summary}
-            save_best(self.run_dir / "checkpoints", self.model, self._extra())
-        return summary
+                                    f"ended; the run stopped (last checkpoint: {self.book.last_ckpt or 'none'})")
 
     def _extra(self) -> dict[str, Any]:
-        return {"name": self.cfg.run_name, "train_config": self.cfg.to_dict(),
-                "optimizer": self.optimizer.state_dict(), "best": self.best,
-                "counters": {"steps": self.steps, "started": int(self.counters[1]), "episodes": self.episodes}}
-
-    def _checkpoint(self) -> None:
-        if self.run_dir is not None:
-            self.last_ckpt = save_train_state(self.run_dir / "checkpoints", self.steps, self.model, self._extra(),
-                                              self.cfg.keep_last)
+        return self.book.extra(self.optimizer, {"steps": self.steps, "started": int(self.counters[1]),
+                                                "episodes": self.episodes})
 
     def _resume(self) -> None:
         """Weights, Adam moments (copied into the shared tensors) and counters; A3C is not bit-reproducible."""
-        found = load_latest_train_state(self.run_dir / "checkpoints") if self.run_dir else None
-        if found is None:
-            return
-        path, payload = found
-        extra = payload["extra"]
-        try:
+        def restore(payload: dict[str, Any]) -> None:
             self.model.load_state_dict(payload["state_dict"])
-            saved = extra["optimizer"]["state"]
+            saved = payload["extra"]["optimizer"]["state"]
             for i, st in enumerate(self.adam_state):
                 for k, t in st.items():
                     t.copy_(saved[i][k])
-        except (RuntimeError, KeyError) as e:
-            raise CheckpointError(f"{path}: does not fit this run's model and optimizer: {e}") from None
-        c = extra["counters"]
-        self.counters[0], self.counters[1], self.counters[2] = c["steps"], c["started"], c["episodes"]
-        self.best, self.last_ckpt = extra.get("best"), path
+
+        extra = self.book.resume(restore)
+        if extra is not None:
+            c = extra["counters"]
+            self.counters[0], self.counters[1], self.counters[2] = c["steps"], c["started"], c["episodes"]

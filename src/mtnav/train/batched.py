@@ -26,19 +26,14 @@ import torch
 import torch.distributed as dist
 from torch import nn
 
-from mtnav.models.checkpoint import CheckpointError
 from mtnav.models.recurrent import InputTape
 from mtnav.models.policy import build_policy
-from mtnav.train.common import (
-    EpisodeStats, RunLogger, TrainingError, Validator, better, default_threads, pick_device, use_bf16,
-    write_summary,
-)
+from mtnav.train.bookkeeping import RunBook
+from mtnav.train.common import TrainingError, default_threads, pick_device, use_bf16
 from mtnav.train.config import TrainConfig
 from mtnav.train.envs import make_train_env, observation_tensors, open_dataset, train_scenes
 from mtnav.train.losses import LossParts, a2c_loss, action_stats, ppo_loss
-from mtnav.train.state import (
-    env_state, load_latest_train_state, rng_state, save_best, save_train_state, set_env_state, set_rng_state,
-)
+from mtnav.train.state import env_state, rng_state, set_env_state, set_rng_state
 from mtnav.train.storage import RolloutStorage
 
 
@@ -86,9 +81,7 @@ class BatchedTrainer:
         self.episodes = 0  # training episodes ended
         self.started = 0  # training episodes started (the R_MA clock)
         self.updates = 0
-        self.best: dict[str, Any] | None = None
-        self.last_ckpt: Path | None = None
-        self.stats = EpisodeStats()
+        self.book = RunBook(cfg, run_dir, main=self.is_main)
 
         obs, _ = self.env.reset(seed=cfg.seed + self.rank)
         self.obs = obs
@@ -98,8 +91,7 @@ class BatchedTrainer:
         self.mask = torch.zeros(cfg.num_envs, device=self.device)  # the first step starts episodes
         if resume:
             self._resume()
-        self.validator = Validator(self.dataset, cfg, cfg.seed) if self.is_main and run_dir is not None else None
-        self.logger = RunLogger(run_dir, cfg, self.steps, enabled=self.is_main, resume=resume)
+        self.book.open(self.dataset, self.steps, resume)
 
     # --------------------------------------------------------------------------------------------- helpers
     def _sum(self, value: float) -> int:
@@ -110,9 +102,7 @@ class BatchedTrainer:
         return int(t.item())
 
     def _finished(self) -> bool:
-        cfg = self.cfg
-        return (cfg.total_steps > 0 and self.steps >= cfg.total_steps) or (
-            cfg.total_episodes > 0 and self.episodes >= cfg.total_episodes)
+        return self.book.finished(self.steps, self.episodes)
 
     # --------------------------------------------------------------------------------------------- rollout
     def collect(self) -> int:
@@ -150,7 +140,7 @@ class BatchedTrainer:
                         self._graph[0].append(logits)
                         self._graph[1].append(value)
                     self.mask = 1.0 - done
-                    ended += self.stats.add_info(info)
+                    ended += self.book.stats.add_info(info)
         finally:
             if lstm is not None:
                 lstm.tape = None  # only the rollout's own forward passes are taped
@@ -177,7 +167,8 @@ class BatchedTrainer:
         return float(norm)
 
     def _nan_message(self, what: str) -> str:
-        kept = f"the last checkpoint is {self.last_ckpt}" if self.last_ckpt else "no checkpoint was written yet"
+        last = self.book.last_ckpt
+        kept = f"the last checkpoint is {last}" if last else "no checkpoint was written yet"
         return (f"non-finite {what} at update {self.updates} (step {self.steps}): stopping without writing a "
                 f"checkpoint; {kept}. Try a lower lr or max_grad_norm.")
 
@@ -249,13 +240,10 @@ class BatchedTrainer:
             if self.distributed:
                 dist.barrier()  # the other ranks wait for rank 0's validation and checkpoint
         finally:
-            self.logger.close()
-        out = {"steps": self.steps, "episodes": self.episodes, "updates": self.updates,
-               "seconds": time.perf_counter() - t0, "val": final_val, "best_val": self.best,
-               "checkpoint": str(self.last_ckpt) if self.last_ckpt else None, "param_digest": self.param_digest()}
-        if self.is_main and self.run_dir is not None:
-            write_summary(self.run_dir, out)
-        return out
+            self.book.close()
+        return self.book.finish({"steps": self.steps, "episodes": self.episodes, "updates": self.updates,
+                                 "seconds": time.perf_counter() - t0, "val": final_val,
+                                 "param_digest": self.param_digest()})
 
     def param_digest(self) -> str:
         """A hash of the weights' bytes: replicas of a distributed run must agree on it."""
@@ -265,60 +253,34 @@ class BatchedTrainer:
         return h.hexdigest()
 
     def _log(self, losses: dict[str, float], fps: float) -> None:
-        means = self.stats.means()
-        self.logger.scalars(self.steps, means, "train-metrics")
-        self.logger.scalars(self.steps, losses, "train-losses")
         rma = float(self.model_cfg.reward_terms_at(self.started) != ())
-        self.logger.scalars(self.steps, {"fps": fps, "episodes": self.episodes, "rma_active": rma}, "train-misc")
-        self.logger.line("train", {"step": self.steps, "episodes": self.episodes, "fps": fps, **means, **losses})
-        self.logger.progress(self.steps, fps, self.episodes, means.get("success"))
+        self.book.log(self.steps, self.episodes, fps, losses, {"rma_active": rma})
 
     def _validate(self) -> dict[str, Any] | None:
-        if self.validator is None:
-            return None
-        summary = self.validator(self.policy)
-        self.logger.scalars(self.steps, {k: v for k, v in summary.items() if isinstance(v, float)}, "valid-metrics")
-        self.logger.line("val", {"step": self.steps, **summary})
-        if better(summary, self.best):
-            self.best = {"step": self.steps, **summary}
-            save_best(self.run_dir / "checkpoints", self.policy, self._extra())
-        return summary
+        return self.book.validate(self.steps, self.policy, self._extra)
+
+    def _checkpoint(self) -> None:
+        self.book.checkpoint(self.steps, self.policy, self._extra)
 
     # --------------------------------------------------------------------------------------------- state
     def _extra(self) -> dict[str, Any]:
-        return {
-            "name": self.cfg.run_name, "train_config": self.cfg.to_dict(), "optimizer": self.optimizer.state_dict(),
-            "counters": {"steps": self.steps, "episodes": self.episodes, "started": self.started,
-                         "updates": self.updates},
-            "best": self.best, "rng": rng_state(), "env": env_state(self.env),
-            "hidden": [self.hidden[0].cpu(), self.hidden[1].cpu()], "mask": self.mask.cpu(),
+        counters = {"steps": self.steps, "episodes": self.episodes, "started": self.started, "updates": self.updates}
+        return self.book.extra(
+            self.optimizer, counters, rng=rng_state(), env=env_state(self.env),
+            hidden=[self.hidden[0].cpu(), self.hidden[1].cpu()], mask=self.mask.cpu(),
             # what the next step reads, in its memory layout (a channels-last map convolves by another kernel path)
-            "obs": {k: torch.from_numpy(np.asarray(self.obs[k]).copy(order="K")) for k in self.keys},
-        }
-
-    def _checkpoint(self) -> None:
-        if not self.is_main or self.run_dir is None:
-            return
-        self.last_ckpt = save_train_state(self.run_dir / "checkpoints", self.steps, self.policy, self._extra(),
-                                          self.cfg.keep_last)
+            obs={k: torch.from_numpy(np.asarray(self.obs[k]).copy(order="K")) for k in self.keys})
 
     def _resume(self) -> None:
-        if self.run_dir is None:
-            raise ValueError("resume needs a run folder")
-        found = load_latest_train_state(self.run_dir / "checkpoints")
-        if found is None:
-            return  # killed before its first checkpoint: start from scratch
-        path, payload = found
-        extra = payload["extra"]
-        try:
+        def restore(payload: dict[str, Any]) -> None:
             self.policy.load_state_dict(payload["state_dict"])
-            self.optimizer.load_state_dict(extra["optimizer"])
-        except (RuntimeError, ValueError, KeyError) as e:
-            raise CheckpointError(f"{path}: does not fit this run's model and optimizer: {e}") from None
+            self.optimizer.load_state_dict(payload["extra"]["optimizer"])
+
+        extra = self.book.resume(restore)
+        if extra is None:
+            return  # killed before its first checkpoint: start from scratch
         c = extra["counters"]
         self.steps, self.episodes, self.started, self.updates = c["steps"], c["episodes"], c["started"], c["updates"]
-        self.best = extra.get("best")
-        self.last_ckpt = path
         if self.rank == 0:  # other ranks continue with fresh episodes from their own seeds
             set_env_state(self.env, extra["env"])
             self.obs = {k: v.numpy().copy(order="K") for k, v in extra["obs"].items()}
