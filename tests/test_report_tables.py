@@ -1,0 +1,247 @@
+"""The report's tables, figures and files from synthetic evaluations (no training), and the checks before any job.
+
+Each experiment of the ``smoke`` preset gets made-up per-episode results at each seed, aggregated by the metrics
+module as ``mtnav eval`` does; the tables are then recomputed from the episodes and compared cell by cell, and the
+report is written from those results as ``mtnav report`` writes it (complete, then partial). The end-to-end run of
+the pipeline is tests/test_report.py.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import zlib
+
+import numpy as np
+import pytest
+
+from mtnav.contracts import ROOM_GOALS, unseen_classes
+from mtnav.env.aggregate import aggregate, summarize
+from mtnav.evaluation.results import write_results
+from mtnav.experiments.runner import Job, MissingRunError, eval_path, preflight, run_dir, train_config_for
+from mtnav.experiments.schedule import BudgetRun
+from mtnav.experiments.spec import ExperimentError, load_budget, load_experiment
+from mtnav.report import paper
+from mtnav.report.build import _jsonable_table, render, write_report
+from mtnav.report.markdown import table_markdown
+from mtnav.report.tables import all_tables
+from mtnav.train.config import write_config
+
+EXPECTED_TABLES = ["table1", "table2", "table3", "table9", "table5", "table7", "table8", "table10", "table11",
+                   "table12"]
+BUDGET = load_budget("smoke")
+
+
+def synthetic_results(experiment: str, seed: int, episodes: int = 48) -> dict:
+    """Made-up results of one (experiment, seed) in ``mtnav eval``'s layout: episodes, summary and breakdowns."""
+    rng = np.random.default_rng(zlib.crc32(f"{experiment}/{seed}".encode()))
+    rooms = ["apartment"] if experiment.startswith("robothor_") else list(ROOM_GOALS)
+    eps = []
+    for i in range(episodes):
+        room = rooms[i % len(rooms)]
+        goals = ROOM_GOALS.get(room, ROOM_GOALS["living_room"])
+        best = int(rng.integers(1, 12))
+        length = best + int(rng.integers(0, 40))
+        success = bool(rng.random() < 0.5)
+        seen = success or bool(rng.random() < 0.5)
+        eps.append({
+            "episode_id": f"{room}/{i}", "scene": f"{room}_scene{i % 3}", "room_type": room,
+            "target": goals[int(rng.integers(len(goals)))], "success": float(success),
+            "spl": best / length if success else 0.0, "ep_length": length, "reward": float(rng.normal()),
+            "episode_time": float(rng.uniform(0.1, 2.0)), "ssr": float(seen),
+            "nsnpl": float(rng.uniform(0, 1)) if seen else None, "rep": float(rng.uniform(0, 0.5)),
+            "rep_path": float(rng.uniform(0, 0.5)), "cp": float(rng.uniform(0, 0.5)), "best_length": best,
+        })
+    return {"format": "mtnav-eval", "agent": experiment, "split": "test", "evaluated": episodes, "episodes": eps,
+            **aggregate(eps)}
+
+
+@pytest.fixture(scope="module")
+def evals() -> dict[str, list[dict]]:
+    return {e: [synthetic_results(e, s) for s in BUDGET.seeds_of(e)] for e in BUDGET.experiments}
+
+
+@pytest.fixture(scope="module")
+def tables(evals) -> dict[str, dict]:
+    return {t.key: _jsonable_table(t) for t in all_tables(evals, {})}
+
+
+def _mean_std(values):
+    m = sum(values) / len(values)
+    return m, math.sqrt(sum((v - m) ** 2 for v in values) / (len(values) - 1))
+
+
+def _check(cell, values):
+    mean, std = _mean_std(values)
+    assert cell["values"] == pytest.approx(values)
+    assert cell["mean"] == pytest.approx(mean)
+    assert cell["std"] == pytest.approx(std)
+
+
+def test_every_table_with_its_rows_and_columns(tables) -> None:
+    assert list(tables) == EXPECTED_TABLES
+    t1 = tables["table1"]
+    assert t1["lead"] == ["Method", "IT", "ST", "NT", "ET", "OT"]
+    assert t1["columns"] == ["SR", "SPL", "SR L≥5", "SPL L≥5"]
+    ours = [r for r in t1["rows"] if r["source"] == "ours"]
+    assert [r["label"] for r in ours] == ["IT", "IT+ST", "IT+ST+NT", "IT+ST+NT+ET", "IT+ST+NT+ET+OT"]
+    assert [r["lead"].count("✓") for r in ours] == [1, 2, 3, 4, 5]
+    t7 = tables["table7"]
+    assert len(t7["columns"]) == 13 and t7["columns"][-1] == "Time (s)"
+    assert [r["label"] for r in t7["rows"] if r["source"] == "ours"] == ["Random", "Baseline", "DOA", "MT"]
+    t9 = tables["table9"]
+    assert [(r["label"], r["lead"]) for r in t9["rows"] if r["source"] == "ours"] == [
+        ("Random", ["18/4"]), ("MT-ZS", ["18/4"]), ("Random", ["14/8"]), ("MT-ZS", ["14/8"])]
+    assert len(t9["columns"]) == 10
+    assert {r["lead"][0] for r in tables["table12"]["rows"]} == {"kitchen", "living_room", "bedroom", "bathroom"}
+
+
+def test_values_match_the_metrics_module(evals, tables) -> None:
+    # Table 7, MT row: each seed's summary recomputed from its episodes
+    mt = evals["mt"]
+    row = next(r for r in tables["table7"]["rows"] if r["label"] == "MT")
+    for j, key in enumerate(("success", "spl", "ssr")):
+        _check(row["cells"][j], [100 * summarize(r["episodes"])[key] for r in mt])
+    _check(row["cells"][12], [summarize(r["episodes"])["episode_time"] for r in mt])
+    # Table 8 (RoboTHOR), DOA CP over L >= 5
+    row = next(r for r in tables["table8"]["rows"] if r["label"] == "DOA")
+    _check(row["cells"][11], [100 * summarize(r["episodes"])["GreaterThan/5/cp"] for r in evals["robothor_doa"]])
+    # Table 11, one target: its episodes only
+    target = mt[0]["episodes"][0]["target"]
+    row = next(r for r in tables["table11"]["rows"] if r["label"] == target and r["source"] == "ours")
+    per_seed = [summarize([e for e in r["episodes"] if e["target"] == target]) for r in mt]
+    _check(row["cells"][0], [100 * s["success"] for s in per_seed])
+    _check(row["cells"][12], [s["ep_length"] for s in per_seed])
+    # Tables 4/9: MT-ZS 14/8 on its unseen classes
+    unseen = set(unseen_classes("14/8"))
+    row = [r for r in tables["table9"]["rows"] if r["label"] == "MT-ZS" and r["lead"] == ["14/8"]][0]
+    subsets = [[e for e in r["episodes"] if e["target"] in unseen] for r in evals["mt_zs_14_8"]]
+    assert all(subsets)
+    _check(row["cells"][4], [summarize(s)["ep_length"] for s in subsets])
+    # Table 12: MT - DOA is the difference of the means
+    t12 = tables["table12"]
+    room = t12["rows"][0]["lead"][0]
+    rows = {r["label"]: r for r in t12["rows"] if r["lead"][:1] == [room]}
+    assert rows["MT − DOA"]["cells"][0] == pytest.approx(rows["MT"]["cells"][0]["mean"] - rows["DOA"]["cells"][0]["mean"])
+
+
+def test_paper_numbers_beside_ours_are_the_papers(evals, tables) -> None:
+    t7 = tables["table7"]["rows"]
+    paper_mt = t7[[r["label"] for r in t7].index("MT") + 1]
+    assert paper_mt["source"] == "paper" and paper_mt["cells"][0] == 83.14 and paper_mt["cells"][12] == 0.352
+    assert paper.TABLE8["MT"]["success"] == 42.17 and paper.TABLE11["Kettle"]["nsnpl"] == 68.72
+    assert paper.TABLE12[("bedroom", "DOA")]["cp"] == 17.91
+    text = "\n".join(table_markdown(t) for t in all_tables(evals, {}))
+    assert "| *paper* |" in text and "*83.14*" in text
+
+
+def test_a_missing_seed_is_listed_and_left_out_of_the_mean(evals) -> None:
+    partial = {**evals, "mt": evals["mt"][:1]}
+    table = next(t for t in all_tables(partial, {"mt": ["seed 1"]}) if t.key == "table7")
+    row = next(r for r in table.rows if r.label == "MT")
+    assert row.missing == ["seed 1"] and row.cells[0].std is None and len(row.cells[0].values) == 1
+
+
+def _write_evals(out, evals) -> None:
+    for exp, runs in evals.items():
+        for seed, results in zip(BUDGET.seeds_of(exp), runs):
+            write_results(eval_path(out, Job(exp, seed)), results)
+
+
+def test_the_report_files_complete_then_partial(evals, tmp_path) -> None:
+    """Written from the evaluations on disk: every table and the figures drawn from them; a partial report (one
+    experiment asked for) goes beside the complete one and never replaces it."""
+    out = tmp_path / "smoke"
+    _write_evals(out, evals)
+    result = write_report(BudgetRun(BUDGET, out, data={}, fingerprints={}, embeddings="minilm"))
+    assert result.complete, (result.failures, result.missing)
+    assert result.markdown == out / "report.md" and not (out / "report.partial.md").exists()
+    report = json.loads((out / "report.json").read_text())
+    assert [t["key"] for t in report["tables"]] == EXPECTED_TABLES
+    text = result.markdown.read_text()
+    for title in ("Table 1 ", "Table 2 ", "Table 3 ", "Tables 4 and 9", "Table 5 ", "Table 7 ", "Table 8 ",
+                  "Table 10 ", "Table 11 ", "Table 12 "):
+        assert f"### {title}" in text
+    assert "How these numbers differ from the paper's" in text and "not rendered" in text
+    for name in ("ablation.png", "per_target_sr.png", "per_target_cp.png"):
+        assert (out / "figures" / name).read_bytes()[:8] == b"\x89PNG\r\n\x1a\n", name
+        assert f"![{name[:-4]}](figures/{name})" in text
+    before = result.markdown.read_bytes()
+    (eval_path(out, Job("doa", 1))).unlink()
+    partial = write_report(BudgetRun(BUDGET, out, data={}, fingerprints={}, embeddings="minilm", only=["mt"]))
+    assert not partial.complete and partial.markdown == out / "report.partial.md"
+    assert partial.missing == ["doa seed 1"] and "**PARTIAL REPORT**" in partial.markdown.read_text()
+    assert (out / "report.md").read_bytes() == before
+
+
+def test_left_out_zero_shot_is_said(evals, tmp_path) -> None:
+    kept = {e: r for e, r in evals.items() if not e.startswith("mt_zs")}
+    _write_evals(tmp_path, kept)
+    run = BudgetRun(BUDGET, tmp_path, data={}, fingerprints={}, embeddings=None, left_out=["mt_zs_18_4", "mt_zs_14_8"])
+    result = write_report(run)
+    assert result.complete and "**Not run:** mt_zs_18_4, mt_zs_14_8" in result.markdown.read_text()
+    assert "table9" not in [t["key"] for t in json.loads((tmp_path / "report.json").read_text())["tables"]]
+
+
+def test_render_names_the_budget_and_the_missing(evals, tmp_path) -> None:
+    info = {"date": "2024-01-01 00:00", "seconds": 60.0, "hardware": "test", "fingerprints": {"ithor": "abc"},
+            "phases": None, "embeddings": None, "left_out": []}
+    text = render(BUDGET, tmp_path, all_tables(evals, {}), [], ["mt seed 1"], ["doa seed 0: boom"], info)
+    assert text.startswith("# mtnav report `smoke`") and "- mt seed 1" in text and "- failed: doa seed 0: boom" in text
+    assert "fingerprint abc" in text and "seeds: 0, 1" in text
+
+
+# ------------------------------------------------------------------------------------- checks before any job
+def _fake_run(out, experiment: str, seed: int, *, as_experiment: str | None = None, fingerprint: str = "fp",
+              embeddings: str = "minilm") -> None:
+    """A run folder of ``as_experiment``'s config (default: the experiment's own) where ``experiment``'s belongs."""
+    source = load_experiment(as_experiment or experiment)
+    folder = run_dir(out, Job(experiment, seed))
+    folder.mkdir(parents=True)
+    write_config(folder / "config.yaml", train_config_for(source, BUDGET, seed, out, embeddings=embeddings))
+    (folder / "experiment.json").write_text(json.dumps({"experiment": source.name, "dataset_fingerprint": fingerprint}))
+
+
+def _preflight(out, experiment: str, seed: int = 0, allow_train: bool = True, fingerprint: str = "fp") -> str:
+    return preflight(load_experiment(experiment), BUDGET, Job(experiment, seed), out, fingerprint, allow_train,
+                     "minilm")
+
+
+def test_no_train_refuses_missing_runs(tmp_path) -> None:
+    with pytest.raises(MissingRunError, match=r"baseline seed 0: no finished run at .*runs/baseline/seed0"):
+        _preflight(tmp_path, "baseline", allow_train=False)
+    assert _preflight(tmp_path, "baseline") == "train"
+    assert _preflight(tmp_path, "random") == "eval"  # nothing to train
+
+
+def test_mismatched_runs_are_refused(tmp_path) -> None:
+    _fake_run(tmp_path, "doa", 0, as_experiment="mt")  # a run of another experiment where DOA's should be
+    with pytest.raises(ExperimentError, match=r"runs/doa/seed0: this run was trained with another model .*thinkings"):
+        _preflight(tmp_path, "doa")
+    _fake_run(tmp_path, "mt_zs_18_4", 0, as_experiment="mt_zs_14_8")  # the other zero-shot split
+    with pytest.raises(ExperimentError, match="zs_split='14/8'"):
+        _preflight(tmp_path, "mt_zs_18_4")
+    _fake_run(tmp_path, "mt", 0, fingerprint="0123456789abcdef")  # another dataset
+    with pytest.raises(ExperimentError, match="trained on another dataset"):
+        _preflight(tmp_path, "mt")
+    assert _preflight(tmp_path, "mt", fingerprint="0123456789abcdef") == "resume"  # its own: continue it
+
+
+def test_experiment_and_budget_files_are_checked(tmp_path) -> None:
+    bad = tmp_path / "bad.yaml"
+    bad.write_text("dataset: ithor\nmodel: mt\nlearning_rate: 3\n")
+    with pytest.raises(ExperimentError, match=r"bad.yaml: unknown key\(s\) learning_rate"):
+        load_experiment(str(bad))
+    bad.write_text("dataset: ithor\nmodel: mt\nmodel_overrides: {zs_split: 9/13}\n")
+    with pytest.raises(ExperimentError, match="zs_split"):
+        load_experiment(str(bad))
+    with pytest.raises(ExperimentError, match="unknown experiment 'nope'"):
+        load_experiment("nope")
+    budget = tmp_path / "b.yaml"
+    budget.write_text("seeds: [0]\ndatasets: {ithor: {path: d, split: test}}\ntrain: {preset: quick}\n"
+                      "experiments: [robothor_mt]\nfigure_experiment: robothor_mt\n")
+    with pytest.raises(ExperimentError, match="runs on dataset 'robothor', which 'datasets' does not define"):
+        load_budget(str(budget))
+    budget.write_text("seeds: []\ndatasets: {}\ntrain: {preset: quick}\nexperiments: []\n")
+    with pytest.raises(ExperimentError, match="'seeds' must be a non-empty list"):
+        load_budget(str(budget))
