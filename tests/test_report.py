@@ -116,28 +116,26 @@ def test_zero_shot_without_embeddings_is_left_out_and_said(tiny, tmp_path, monke
     assert "**Not run:** mt_zs_18_4" in write_report(run).markdown.read_text()
 
 
-def test_experiment_train_under_torchrun_lands_where_the_report_finds_it(tmp_path) -> None:
-    """Two gloo ranks train one experiment with DDP; rank 0 evaluates; the report then reuses the run."""
-    import os
-    import socket
-    import subprocess
-    import sys
-
-    from mtnav.experiments.schedule import prepare_datasets
+def test_experiment_train_lands_where_the_report_finds_it(tmp_path, monkeypatch, capsys) -> None:
+    """``mtnav experiment train`` writes the run and its evaluation where the report reuses them; under torchrun
+    (DDP training itself: tests/test_train_distributed.py) only rank 0 evaluates, and no rank builds data."""
+    from mtnav.cli.main import main
+    from mtnav.experiments.runner import run_job
 
     out = tmp_path / "r"
-    prepare_datasets(load_budget(DDP), out)
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        port = s.getsockname()[1]
-    cmd = [sys.executable, "-m", "torch.distributed.run", "--nproc_per_node", "2", "--master_addr", "127.0.0.1",
-           "--master_port", str(port), "-m", "mtnav.cli.main", "experiment", "train", "baseline", "--budget", DDP,
-           "--seed", "0", "--out", str(out)]
-    proc = subprocess.run(cmd, capture_output=True, text=True, timeout=300, env={**os.environ, "OMP_NUM_THREADS": "1"})
-    assert proc.returncode == 0, proc.stderr[-3000:]
+    monkeypatch.setenv("WORLD_SIZE", "2")
+    assert main(["experiment", "train", "baseline", "--budget", DDP, "--seed", "0", "--out", str(out)]) == 2
+    assert "is missing: build it before torchrun" in capsys.readouterr().err and not out.exists()
+    monkeypatch.delenv("WORLD_SIZE")
+    assert main(["experiment", "train", "baseline", "--budget", DDP, "--seed", "0", "--out", str(out)]) == 0
     assert (out / "runs" / "baseline" / "seed0" / "checkpoints" / "best.pt").is_file()
     results = json.loads((out / "evals" / "baseline" / "seed0.json").read_text())
     assert results["experiment"]["name"] == "baseline" and results["evaluated"] > 0
     # seed 0 passes the reuse checks; seed 1 was never trained
     with pytest.raises(MissingRunError, match="baseline seed 1: no finished run"):
         make_report(DDP, out, allow_train=False, only=["baseline"])
+    monkeypatch.setenv("RANK", "1")  # another rank trains its share and leaves the files to rank 0
+    done = run_job("baseline", 1, DDP, str(out))
+    assert done["action"] == "train" and "eval" not in done
+    assert not (out / "evals" / "baseline" / "seed1.json").exists()
+    assert not (out / "runs" / "baseline" / "seed1" / "experiment.json").exists()

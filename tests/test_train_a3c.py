@@ -29,7 +29,7 @@ def test_workers_update_the_shared_model(test_dataset):
 
 def test_a_worker_error_is_reported(test_dataset, tmp_path):
     data = shutil.copytree(test_dataset, tmp_path / "data")
-    t = A3CTrainer(train_config("quick", [f"data={data}", "total_steps=100000", *TINY]))
+    t = A3CTrainer(train_config("quick", [f"data={data}", "total_steps=100000", *TINY, "workers=1"]))
     shutil.rmtree(data)  # the workers open the dataset themselves: they fail
     start = time.perf_counter()
     with pytest.raises(TrainingError, match="A3C worker [01] crashed"):
