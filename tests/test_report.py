@@ -21,7 +21,6 @@ from mtnav.constants import TARGET_CLASSES
 from mtnav.env.aggregate import summarize
 from mtnav.experiments.runner import MissingRunError
 from mtnav.experiments.schedule import run_budget
-from mtnav.experiments.spec import load_budget
 from mtnav.report.build import make_report, write_report
 
 DATA = Path(__file__).parent / "data"

@@ -18,7 +18,7 @@ from typing import TYPE_CHECKING, ClassVar
 import torch
 from torch import nn
 
-from mtnav.contracts import GRID, Option, ThinkingSpec, register_spec, thinking_spec
+from mtnav.contracts import GRID, POSE_WIDTH, Option, ThinkingSpec, register_spec, thinking_spec
 
 if TYPE_CHECKING:  # the config imports this module, never the other way round at run time
     from mtnav.models.config import ModelConfig
@@ -31,6 +31,11 @@ class InputSpec:
     key: str
     shape: tuple[int | str, ...]
     dtype: str = "float32"
+
+
+def memory_inputs(key: str, count_key: str, capacity: str, width: int) -> tuple[InputSpec, ...]:
+    """A memory's rows ``(capacity, width)``, its count of valid rows and the pose its nodes are re-centred on."""
+    return InputSpec(key, (capacity, width)), InputSpec(count_key, (), "int64"), InputSpec("pose", (POSE_WIDTH,))
 
 
 class ThinkingEncoder(nn.Module):

@@ -11,13 +11,13 @@ only.
 
 from __future__ import annotations
 
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, ClassVar
 
 import torch
 from torch import nn
 
 from mtnav.contracts import EXPLORATION, POSE_WIDTH
-from mtnav.thinking.base import InputSpec, Thinking, ThinkingEncoder, register_thinking, tile
+from mtnav.thinking.base import InputSpec, Thinking, ThinkingEncoder, memory_inputs, register_thinking, tile
 from mtnav.thinking.geometry import egocentric_xz, masked_mean, polar, relative_angles, valid_mask, zero_padding
 
 if TYPE_CHECKING:
@@ -37,17 +37,37 @@ def node_mlp(in_features: int, channels: int) -> nn.Sequential:
     return nn.Sequential(nn.Linear(in_features, channels), nn.ReLU(), nn.Linear(channels, channels), nn.ReLU())
 
 
-class ExplorationEncoder(ThinkingEncoder):
-    def __init__(self, cfg: ModelConfig) -> None:
-        super().__init__(cfg.exploration_channels)
-        self.frame = cfg.egocentric_frame
-        self.nodes = node_mlp(POLAR_POSE_FIELDS, cfg.exploration_channels)
+class NodeMeanEncoder(ThinkingEncoder):
+    """``mean_l F(g(node_l))`` over the valid nodes of one memory, tiled over the grid: the encoding the exploration
+    and the obstacle thinkings share (eqs. 6 and 7); a subclass names the memory and gives ``g`` (:meth:`features`)."""
+
+    memory: ClassVar[str]  # the observation key of the memory's rows
+    count: ClassVar[str]  # ... and of its count of valid rows
+
+    def __init__(self, fields: int, channels: int, frame: str) -> None:
+        super().__init__(channels)
+        self.frame = frame
+        self.nodes = node_mlp(fields, channels)
+
+    def features(self, nodes: torch.Tensor, pose: torch.Tensor) -> torch.Tensor:  # pragma: no cover - abstract
+        """``g``: ``(B, N, width)`` memory rows -> ``(B, N, fields)`` egocentric features."""
+        raise NotImplementedError
 
     def forward(self, obs: dict[str, torch.Tensor]) -> torch.Tensor:
-        history = obs["history"]
-        mask = valid_mask(obs["history_count"], history.shape[1])
-        features = zero_padding(polar_history(history, obs["pose"], self.frame), mask)
+        nodes = obs[self.memory]
+        mask = valid_mask(obs[self.count], nodes.shape[1])
+        features = zero_padding(self.features(nodes, obs["pose"]), mask)
         return tile(masked_mean(self.nodes(features), mask))
+
+
+class ExplorationEncoder(NodeMeanEncoder):
+    memory, count = "history", "history_count"
+
+    def __init__(self, cfg: ModelConfig) -> None:
+        super().__init__(POLAR_POSE_FIELDS, cfg.exploration_channels, cfg.egocentric_frame)
+
+    def features(self, nodes: torch.Tensor, pose: torch.Tensor) -> torch.Tensor:
+        return polar_history(nodes, pose, self.frame)
 
 
 @register_thinking
@@ -55,11 +75,7 @@ class Exploration(Thinking):
     spec = EXPLORATION
 
     def inputs(self, cfg: ModelConfig) -> tuple[InputSpec, ...]:
-        return (
-            InputSpec("history", ("D_e", POSE_WIDTH)),
-            InputSpec("history_count", (), "int64"),
-            InputSpec("pose", (POSE_WIDTH,)),
-        )
+        return memory_inputs("history", "history_count", "D_e", POSE_WIDTH)
 
     def build_encoder(self, cfg: ModelConfig) -> ThinkingEncoder:
         return ExplorationEncoder(cfg)

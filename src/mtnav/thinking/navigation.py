@@ -29,8 +29,8 @@ import torch
 import torch.nn.functional as F
 from torch import nn
 
-from mtnav.contracts import NAVIGATION, POSE_WIDTH, TOMG_WIDTH
-from mtnav.thinking.base import InputSpec, Thinking, ThinkingEncoder, register_thinking, tile
+from mtnav.contracts import NAVIGATION, TOMG_WIDTH
+from mtnav.thinking.base import InputSpec, Thinking, ThinkingEncoder, memory_inputs, register_thinking, tile
 from mtnav.thinking.geometry import egocentric_xz, masked_softmax, relative_angles, valid_mask, zero_padding
 from mtnav.thinking.targets import target_code, target_code_size, target_input
 
@@ -105,12 +105,7 @@ class Navigation(Thinking):
     spec = NAVIGATION
 
     def inputs(self, cfg: ModelConfig) -> tuple[InputSpec, ...]:
-        return (
-            InputSpec("tomg", ("D_n", TOMG_WIDTH)),
-            InputSpec("tomg_count", (), "int64"),
-            InputSpec("pose", (POSE_WIDTH,)),
-            target_input(cfg),
-        )
+        return (*memory_inputs("tomg", "tomg_count", "D_n", TOMG_WIDTH), target_input(cfg))
 
     def build_encoder(self, cfg: ModelConfig) -> ThinkingEncoder:
         return NavigationEncoder(cfg)

@@ -13,10 +13,10 @@ from typing import TYPE_CHECKING
 
 import torch
 
-from mtnav.contracts import CELL_WIDTH, OBSTACLE, POSE_WIDTH
-from mtnav.thinking.base import InputSpec, Thinking, ThinkingEncoder, register_thinking, tile
-from mtnav.thinking.exploration import node_mlp
-from mtnav.thinking.geometry import egocentric_xz, masked_mean, polar, valid_mask, zero_padding
+from mtnav.contracts import CELL_WIDTH, OBSTACLE
+from mtnav.thinking.base import InputSpec, Thinking, ThinkingEncoder, memory_inputs, register_thinking
+from mtnav.thinking.exploration import NodeMeanEncoder
+from mtnav.thinking.geometry import egocentric_xz, polar
 
 if TYPE_CHECKING:
     from mtnav.models.config import ModelConfig
@@ -24,17 +24,14 @@ if TYPE_CHECKING:
 POLAR_CELL_FIELDS = 3
 
 
-class ObstacleEncoder(ThinkingEncoder):
-    def __init__(self, cfg: ModelConfig) -> None:
-        super().__init__(cfg.obstacle_channels)
-        self.frame = cfg.egocentric_frame
-        self.nodes = node_mlp(POLAR_CELL_FIELDS, cfg.obstacle_channels)
+class ObstacleEncoder(NodeMeanEncoder):
+    memory, count = "obstacles", "obstacle_count"
 
-    def forward(self, obs: dict[str, torch.Tensor]) -> torch.Tensor:
-        cells = obs["obstacles"]
-        mask = valid_mask(obs["obstacle_count"], cells.shape[1])
-        features = zero_padding(polar(egocentric_xz(cells, obs["pose"], self.frame)), mask)
-        return tile(masked_mean(self.nodes(features), mask))
+    def __init__(self, cfg: ModelConfig) -> None:
+        super().__init__(POLAR_CELL_FIELDS, cfg.obstacle_channels, cfg.egocentric_frame)
+
+    def features(self, nodes: torch.Tensor, pose: torch.Tensor) -> torch.Tensor:
+        return polar(egocentric_xz(nodes, pose, self.frame))
 
 
 @register_thinking
@@ -42,11 +39,7 @@ class Obstacle(Thinking):
     spec = OBSTACLE
 
     def inputs(self, cfg: ModelConfig) -> tuple[InputSpec, ...]:
-        return (
-            InputSpec("obstacles", ("D_o", CELL_WIDTH)),
-            InputSpec("obstacle_count", (), "int64"),
-            InputSpec("pose", (POSE_WIDTH,)),
-        )
+        return memory_inputs("obstacles", "obstacle_count", "D_o", CELL_WIDTH)
 
     def build_encoder(self, cfg: ModelConfig) -> ThinkingEncoder:
         return ObstacleEncoder(cfg)
