@@ -183,8 +183,8 @@ class ModelConfig:
     def replace(self, **changes: Any) -> ModelConfig:
         """A copy with options changed by name, shared or a thinking's."""
         shared, own = _split(changes)
-        thinkings = shared.get("thinkings", self.thinkings)
-        kept = {k: v for k, v in self._values.items() if option_owner(k) in set(PAPER_THINKINGS) | set(thinkings)}
+        carried = _options_of(shared.get("thinkings", self.thinkings))  # a thinking dropped drops its options
+        kept = {k: v for k, v in self._values.items() if k in carried}
         return dataclasses.replace(self, **shared, options=tuple({**kept, **own}.items()))
 
 
