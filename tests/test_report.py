@@ -134,7 +134,8 @@ def test_experiment_train_lands_where_the_report_finds_it(tmp_path, monkeypatch,
     with pytest.raises(MissingRunError, match="baseline seed 1: no finished run"):
         make_report(DDP, out, allow_train=False, only=["baseline"])
     monkeypatch.setenv("RANK", "1")  # another rank trains its share and leaves the files to rank 0
+    monkeypatch.setattr("mtnav.train.run.train", lambda *a, **k: {"steps": 320, "seconds": 1.0})  # DDP: elsewhere
     done = run_job("baseline", 1, DDP, str(out))
-    assert done["action"] == "train" and "eval" not in done
+    assert done["action"] == "train" and done["train_steps"] == 320 and "eval" not in done
     assert not (out / "evals" / "baseline" / "seed1.json").exists()
     assert not (out / "runs" / "baseline" / "seed1" / "experiment.json").exists()
