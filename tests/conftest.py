@@ -2,12 +2,28 @@
 
 from __future__ import annotations
 
+import os
 from pathlib import Path
 
 import pytest
 
 REPO = Path(__file__).resolve().parents[1]
 SHARED_THOR = REPO.parent / "shared" / "data" / "thor"
+
+
+@pytest.fixture(scope="session", autouse=True)
+def _no_network_cache(tmp_path_factory):
+    """Tests never download and never see the user's cache: an empty cache folder, downloads off (the env
+    variables reach the CLI subprocesses too). Tests that want a wheel build one (tests/test_world_alfworld.py)."""
+    saved = {k: os.environ.get(k) for k in ("MTNAV_CACHE_DIR", "MTNAV_NO_DOWNLOAD")}
+    os.environ["MTNAV_CACHE_DIR"] = str(tmp_path_factory.mktemp("mtnav-cache"))
+    os.environ["MTNAV_NO_DOWNLOAD"] = "1"
+    yield
+    for k, v in saved.items():
+        if v is None:
+            os.environ.pop(k, None)
+        else:
+            os.environ[k] = v
 
 
 @pytest.fixture(scope="session")

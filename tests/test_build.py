@@ -52,7 +52,7 @@ def test_every_target_class_seen_somewhere_is_reachable_in_kitchen(test_dataset)
 
 def test_resume_skips_complete_scenes_and_rebuilds_an_interrupted_one(tmp_path):
     root = tmp_path / "d"
-    opts = BuildOptions(scenes=["FloorPlan402"], episodes_per_scene=0, workers=1)
+    opts = BuildOptions(scenes=["FloorPlan402"], episodes_per_scene=0, workers=1, grids="reconstructed")
     first = build_dataset(root, opts)
     assert first.built == ["FloorPlan402"]
     before = (root / "FloorPlan402" / "features.h5").read_bytes()
@@ -68,14 +68,16 @@ def test_resume_skips_complete_scenes_and_rebuilds_an_interrupted_one(tmp_path):
 
 def test_a_dataset_refuses_another_seed(tmp_path):
     root = tmp_path / "d"
-    build_dataset(root, BuildOptions(scenes=["FloorPlan402"], episodes_per_scene=0, workers=1))
+    build_dataset(root, BuildOptions(scenes=["FloorPlan402"], episodes_per_scene=0, workers=1, grids="reconstructed"))
     with pytest.raises(ValueError, match="seed"):
-        build_dataset(root, BuildOptions(scenes=["FloorPlan402"], seed=1, episodes_per_scene=0, workers=1))
+        build_dataset(root, BuildOptions(scenes=["FloorPlan402"], seed=1, episodes_per_scene=0, workers=1,
+                                                grids="reconstructed"))
 
 
 def test_dense_build_equals_compact_expansion(tmp_path):
     root = tmp_path / "dense"
-    build_dataset(root, BuildOptions(scenes=["FloorPlan402"], dense=True, episodes_per_scene=0, workers=1))
+    build_dataset(root, BuildOptions(scenes=["FloorPlan402"], dense=True, episodes_per_scene=0, workers=1,
+                                     grids="reconstructed"))
     assert (root / "FloorPlan402" / "resnet18_featuremap.hdf5").is_file()
     compact = OfflineDataset(root).open_scene("FloorPlan402")
     # Hide the compact store: the reader must then serve the dense files, with identical features.

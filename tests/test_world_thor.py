@@ -10,7 +10,6 @@ import pytest
 
 from mtnav.constants import AGENT_Y_ITHOR
 from mtnav.world import thor
-from mtnav.world.alfworld_grids import load_alfworld_reachable
 from mtnav.world.grid_cells import cell_set
 from mtnav.world.reachable_file import load_reachable_json
 from mtnav.world.scene import Scene
@@ -126,25 +125,3 @@ def test_reachable_file_errors_name_the_file(tmp_path):
     bad.write_text("{not json")
     with pytest.raises(ValueError, match="bad.json: not valid JSON"):
         load_reachable_json(bad)
-
-
-def test_alfworld_layouts_are_read_as_a_grid_source(tmp_path):
-    cells = np.array([[0.25, -1.0], [0.5, -1.0], [0.5000001, -0.75]])
-    np.save(tmp_path / "FloorPlan7-layout.npy", cells)
-    np.save(tmp_path / "FloorPlan301-layout.npy", np.array([[1.0, 2.0]]))
-    grids = load_alfworld_reachable(tmp_path)
-    assert sorted(grids) == ["FloorPlan301", "FloorPlan7"]
-    assert grids["FloorPlan7"] == [[0.25, -1.0], [0.5, -1.0], [0.5, -0.75]]
-    scene = thor.load_thor_scene("FloorPlan7", reachable=grids, reachable_name="alfworld")
-    assert scene.reachable_source == "file:alfworld" and len(scene.reachable) == 3
-
-
-def test_alfworld_pickles_and_wrong_shapes_are_refused(tmp_path):
-    np.save(tmp_path / "FloorPlan1-layout.npy", np.array([{"x": 1}], dtype=object), allow_pickle=True)
-    with pytest.raises(ValueError, match="FloorPlan1-layout.npy: not a plain numeric"):
-        load_alfworld_reachable(tmp_path)
-    np.save(tmp_path / "FloorPlan1-layout.npy", np.zeros((4, 3)))
-    with pytest.raises(ValueError, match=r"want an \(n, 2\)"):
-        load_alfworld_reachable(tmp_path)
-    with pytest.raises(FileNotFoundError, match="no such alfworld layouts folder"):
-        load_alfworld_reachable(tmp_path / "missing")

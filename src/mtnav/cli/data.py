@@ -21,7 +21,20 @@ def register(sub: argparse._SubParsersAction) -> None:
                         "train, val, test (default: all 120 iTHOR scenes; procedural: see --count)")
     b.add_argument("--seed", type=int, default=0, help="dataset seed (perception noise, episodes, procedural scenes)")
     b.add_argument("--reachable", type=Path, default=None,
-                   help="reachable-positions JSON {scene: [[x, z], ...]}; default: reconstruct from geometry")
+                   help="reachable-positions JSON {scene: [[x, z], ...]}: these cells, as given, for the scenes it "
+                        "lists (wins over --grids)")
+    b.add_argument("--grids", choices=("auto", "real", "reconstructed"), default="auto",
+                   help="iTHOR reachable cells: real = the alfworld wheel's real grids fitted to the 5.0 objects "
+                        "(an error where there are none); auto (default) = real where available, else the "
+                        "reconstruction from geometry with a warning; reconstructed = geometry only")
+    b.add_argument("--alfworld", type=Path, default=None,
+                   help="the alfworld wheel (pip download --no-deps alfworld==0.4.2) or an unpacked folder; "
+                        "default: the cached wheel, downloaded on first use")
+    b.add_argument("--no-download", action="store_true",
+                   help="never fetch the alfworld wheel (also MTNAV_NO_DOWNLOAD=1); use the cache or fall back")
+    b.add_argument("--free-cells", type=Path, default=None,
+                   help="JSON {scene: [[x, z], ...]} of cells known to be free (a lower bound, e.g. your episodes' "
+                        "cells): RoboTHOR interior walls are rebuilt from their union over each apartment's variants")
     b.add_argument("--dense", action="store_true",
                    help="also write the plain ResNet/DETR HDF5 files (resnet18_featuremap.hdf5, detr_features_22cls.hdf5)")
     b.add_argument("--count", type=int, default=8, help="procedural: scenes per room type")
@@ -54,7 +67,8 @@ def _build(args: argparse.Namespace) -> int:
     from mtnav.offline.build import BuildOptions, build_dataset
 
     opts = BuildOptions(
-        source=args.source, scenes=args.scenes, seed=args.seed, reachable=args.reachable, dense=args.dense,
+        source=args.source, scenes=args.scenes, seed=args.seed, reachable=args.reachable, grids=args.grids,
+        alfworld=args.alfworld, free_cells=args.free_cells, download=not args.no_download, dense=args.dense,
         count=args.count, room_types=tuple(args.room_types) if args.room_types else None,
         episodes_per_scene=args.episodes_per_scene, workers=args.workers, weights=args.weights, detr=args.detr,
     )

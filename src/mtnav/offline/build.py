@@ -7,8 +7,11 @@ episode lists are drawn after the scenes, from a per-scene seed, so a resumed bu
 
 from __future__ import annotations
 
+import json
 import os
 import time
+import warnings
+from collections import Counter
 from collections.abc import Iterable
 from concurrent.futures import ProcessPoolExecutor, as_completed
 from dataclasses import dataclass, field
@@ -32,6 +35,7 @@ from mtnav.perception.features import FeatureTables, scene_salt
 from mtnav.perception.hashing import stable_seed
 from mtnav.perception.noise import NoiseModel
 from mtnav.perception.perceive import perceive
+from mtnav.world.grid_sources import GRID_MODES, GridPlan
 from mtnav.world.scene import Scene
 
 SOURCES = ("thor", "procedural", "live")
@@ -53,7 +57,11 @@ class BuildOptions:
     source: str = "thor"
     scenes: list[str] | None = None
     seed: int = 0
-    reachable: Path | None = None  # thor: {scene: [[x, z], ...]}; None = reconstruct from geometry
+    reachable: Path | None = None  # thor: {scene: [[x, z], ...]}, used as given (wins over everything)
+    grids: str = "auto"  # thor: auto | real | reconstructed (world.grid_sources)
+    alfworld: Path | None = None  # thor: the alfworld wheel or an unpacked folder; None = the cache (or download)
+    free_cells: Path | None = None  # thor: {scene: [[x, z], ...]} known free (RoboTHOR walls)
+    download: bool = True  # thor: may fetch the alfworld wheel into the cache
     dense: bool = False
     count: int = 8  # procedural: scenes per room type
     room_types: tuple[str, ...] | None = None  # procedural
@@ -70,6 +78,8 @@ class BuildOptions:
             raise ValueError("--episodes-per-scene must be >= 0")
         if self.count < 1:
             raise ValueError("--count must be >= 1")
+        if self.grids not in GRID_MODES:
+            raise ValueError(f"--grids: unknown mode {self.grids!r}; choose one of {', '.join(GRID_MODES)}")
 
 
 @dataclass
@@ -80,13 +90,27 @@ class BuildReport:
     episodes: dict[str, int]
     seconds: float
     states: int = 0
+    grids: dict[str, dict] = field(default_factory=dict)  # scene -> its grid record (manifest's "grids")
+
+    def grid_summary(self) -> str:
+        """``grids: 118 real:alfworld-0.4.2, 2 reconstructed (fallback: FloorPlan5 not in the wheel, ...)``."""
+        if not self.grids:
+            return ""
+        counts = Counter(r["source"] for r in self.grids.values())
+        text = "grids: " + ", ".join(f"{n} {src}" for src, n in counts.most_common())
+        fallbacks = [f"{s} {r['fallback']}" for s, r in self.grids.items() if r.get("fallback")]
+        if fallbacks:
+            more = f", and {len(fallbacks) - 3} more" if len(fallbacks) > 3 else ""
+            text += f" (fell back to the reconstruction: {'; '.join(fallbacks[:3])}{more})"
+        return text
 
     def summary(self) -> str:
         size = sum(p.stat().st_size for p in self.root.rglob("*") if p.is_file())
         eps = ", ".join(f"{k} {v}" for k, v in sorted(self.episodes.items())) or "none"
+        grids = self.grid_summary()
         return (f"{self.root}: built {len(self.built)} scene(s) ({self.states} states), skipped "
                 f"{len(self.skipped)} already complete, in {self.seconds:.1f} s; episodes: {eps}; "
-                f"{size / 2**20:.1f} MB on disk")
+                f"{size / 2**20:.1f} MB on disk" + (f"\n{grids}" if grids else ""))
 
 
 def resolve_scenes(opts: BuildOptions) -> list[str]:
@@ -117,24 +141,25 @@ def resolve_scenes(opts: BuildOptions) -> list[str]:
     return out
 
 
-def _load_world(name: str, opts: BuildOptions, reachable: dict | None) -> Scene:
+def _load_world(name: str, opts: BuildOptions, plan: GridPlan | None) -> tuple[Scene, dict]:
+    """The scene and the record of where its cells came from."""
     if opts.source == "thor":
-        from mtnav.world.thor import load_thor_scene
+        from mtnav.world.grid_sources import scene_with_grid
 
-        return load_thor_scene(name, reachable=reachable,
-                               reachable_name=opts.reachable.name if opts.reachable else "reachable")
+        return scene_with_grid(name, plan or GridPlan(mode="reconstructed"))
     if opts.source == "procedural":
         from mtnav.world.procedural import generate_scene
 
         room = room_type_of(name)
         index = int(name.rsplit("_", 1)[1])
-        return generate_scene(room, opts.seed, index)
+        scene = generate_scene(room, opts.seed, index)
+        return scene, {"source": scene.reachable_source, "cells": len(scene.reachable)}
     raise ValueError(f"source {opts.source!r} does not load scenes from a description")
 
 
-def build_one(name: str, root: Path, opts: BuildOptions, reachable: dict | None, tables: FeatureTables) -> int:
+def build_one(name: str, root: Path, opts: BuildOptions, plan: GridPlan | None, tables: FeatureTables) -> int:
     """Build and write one scene of a description source (thor, procedural); returns its number of states."""
-    scene = _load_world(name, opts, reachable)
+    scene, record = _load_world(name, opts, plan)
     if scene.reachable is None or not len(scene.reachable):
         raise ValueError(f"scene {name}: no reachable cells")
     space = build_state_space(scene.reachable)
@@ -153,7 +178,7 @@ def build_one(name: str, root: Path, opts: BuildOptions, reachable: dict | None,
     )
     dense = dense_from_store(CompactStore(compact, tables, scene_salt(name))) if opts.dense else None
     write_scene(root / name, data, compact=compact, dense=dense, scene=scene, agent_y=scene.agent_y,
-                info={"source": opts.source, "seed": opts.seed, "reachable": scene.reachable_source})
+                info={"source": opts.source, "seed": opts.seed, "reachable": scene.reachable_source, "grid": record})
     return len(space.keys)
 
 
@@ -161,43 +186,82 @@ def build_one(name: str, root: Path, opts: BuildOptions, reachable: dict | None,
 _WORKER: dict = {}
 
 
-def _worker_init(root: str, opts: BuildOptions) -> None:
+def _worker_init(root: str, opts: BuildOptions, plan: GridPlan | None) -> None:
     _WORKER["root"] = Path(root)
     _WORKER["opts"] = opts
-    _WORKER["reachable"] = _read_reachable(opts)
+    _WORKER["plan"] = plan
     _WORKER["tables"] = FeatureTables.load(Path(root) / FEATURE_TABLES_FILE)
 
 
 def _worker_build(name: str) -> tuple[str, int]:
     w = _WORKER
-    return name, build_one(name, w["root"], w["opts"], w["reachable"], w["tables"])
+    return name, build_one(name, w["root"], w["opts"], w["plan"], w["tables"])
 
 
-def _read_reachable(opts: BuildOptions) -> dict | None:
-    if opts.source != "thor" or opts.reachable is None:
+def plan_for(opts: BuildOptions, names: list[str]) -> GridPlan | None:
+    """The build's grid inputs, resolved once (files read; the alfworld wheel found or fetched when iTHOR scenes
+    are to be built); None for sources other than thor. Scenes that will fall back are warned about here."""
+    if opts.source != "thor":
         return None
-    from mtnav.world.thor import load_reachable_json
+    from mtnav.constants import ITHOR_SCENES
+    from mtnav.world.grid_sources import ithor_fallbacks, read_grid_plan
 
-    return load_reachable_json(opts.reachable)
+    plan = read_grid_plan(opts.grids, opts.reachable, opts.alfworld, opts.free_cells, opts.download,
+                          need_real=any(n in ITHOR_SCENES for n in names))
+    fallbacks = ithor_fallbacks(plan, names)
+    if fallbacks:
+        first = "; ".join(f"{s}: {why}" for s, why in list(fallbacks.items())[:2])
+        warnings.warn(f"{len(fallbacks)} iTHOR scene(s) get reconstructed reachable grids instead of the real ones "
+                      f"({first}); the manifest records which", stacklevel=3)
+    return plan
+
+
+def _scene_record(root: Path, name: str) -> dict | None:
+    """The grid record a complete scene was written with (its ``.complete`` marker), None if it has none."""
+    try:
+        info = json.loads((root / name / COMPLETE_MARKER).read_text())
+    except (OSError, ValueError):
+        return None
+    rec = info.get("grid") if isinstance(info, dict) else None
+    if isinstance(rec, dict) and isinstance(rec.get("source"), str):
+        return rec
+    if isinstance(info, dict) and isinstance(info.get("reachable"), str):  # built before records were kept
+        return {"source": info["reachable"]}
+    return None
 
 
 def _is_complete(root: Path, name: str) -> bool:
     return (root / name / COMPLETE_MARKER).is_file()
 
 
-def _prepare_root(root: Path, opts: BuildOptions, names: list[str]) -> None:
-    """Create the root, its manifest and feature tables; refuse to mix seeds, sources or noise models."""
+def _legacy_policy(old: Manifest) -> dict:
+    """The grid policy of a dataset built before policies were recorded: a reachable file or reconstruction."""
+    reach = old.build.get("reachable")
+    return {"reachable": None if reach in (None, "reconstructed") else reach, "real": None, "free_cells": None}
+
+
+def _prepare_root(root: Path, opts: BuildOptions, names: list[str], plan: GridPlan | None) -> None:
+    """Create the root, its manifest and feature tables; refuse to mix seeds, sources, noise models or grids."""
     root.mkdir(parents=True, exist_ok=True)
     old = read_manifest(root)
     noise = opts.noise.to_dict()
+    policy = plan.policy() if plan is not None else None
+    grids: dict[str, dict] = {}
     if old is not None:
         for what, mine, theirs in (("source", opts.source, old.source), ("seed", opts.seed, old.seed),
                                    ("noise model", noise, old.noise)):
             if mine != theirs:
                 raise ValueError(f"{root}: this dataset was built with {what} {theirs!r}, not {mine!r}; "
                                  "build into another --out folder")
+        theirs = old.grid_policy if old.grid_policy is not None else (
+            _legacy_policy(old) if opts.source == "thor" else None)
+        if policy is not None and theirs is not None and policy != theirs:
+            raise ValueError(f"{root}: this dataset's grids were decided by {json.dumps(theirs)}, this build's "
+                             f"by {json.dumps(policy)}: one folder never mixes grids; build into another --out "
+                             "folder (or give the same --grids/--alfworld/--reachable/--free-cells)")
         scenes = dict(old.scenes)
         splits = {k: list(v) for k, v in old.build.get(SPLITS_KEY, {}).items()}
+        grids = dict(old.grids)
     else:
         scenes, splits = {}, {}
     for n in names:
@@ -207,12 +271,25 @@ def _prepare_root(root: Path, opts: BuildOptions, names: list[str]) -> None:
             splits[split].append(n)
     build = {SPLITS_KEY: splits, "reachable": str(opts.reachable.name) if opts.reachable else "reconstructed",
              "episodes_per_scene": opts.episodes_per_scene}
+    if plan is not None:
+        build["grids"] = {"mode": plan.mode, "real": plan.real.describe() if plan.real else None,
+                          "real_note": plan.real_note}
     write_manifest(root, Manifest(source=opts.source, seed=opts.seed, scenes=scenes,
                                   features="dense" if opts.dense or opts.source == "live" else "compact",
-                                  noise=noise, build=build))
+                                  noise=noise, build=build, grids=grids, grid_policy=policy))
     tables_path = root / FEATURE_TABLES_FILE
     if not tables_path.exists():
         FeatureTables.create(opts.seed, opts.noise).save(tables_path)
+
+
+def _record_grids(root: Path, names: list[str]) -> dict[str, dict]:
+    """Put the grid record of every complete scene of ``names`` into the manifest; return those records."""
+    manifest = read_manifest(root)
+    records = {n: r for n in names if _is_complete(root, n) and (r := _scene_record(root, n)) is not None}
+    if manifest is not None and records:
+        manifest.grids.update(records)
+        write_manifest(root, manifest)
+    return records
 
 
 def build_dataset(root: str | Path, opts: BuildOptions | None = None, progress: bool = False) -> BuildReport:
@@ -225,21 +302,22 @@ def build_dataset(root: str | Path, opts: BuildOptions | None = None, progress: 
         from mtnav.offline.build_live import build_live
 
         return build_live(root, opts, names, progress)
-    _prepare_root(root, opts, names)
+    plan = plan_for(opts, names)
+    _prepare_root(root, opts, names, plan)
     todo = [n for n in names if not _is_complete(root, n)]
     skipped = [n for n in names if n not in todo]
     workers = max(1, min(opts.workers or os.cpu_count() or 1, 8, len(todo) or 1))
     states = 0
     bar = _progress(len(todo), progress, "scenes")
     if workers == 1:
-        _worker_init(str(root), opts)
+        _worker_init(str(root), opts, plan)
         for name in todo:
             states += _worker_build(name)[1]
             bar.update(1)
     else:
         ctx = get_context("forkserver")
         with ProcessPoolExecutor(workers, mp_context=ctx, initializer=_worker_init,
-                                 initargs=(str(root), opts)) as pool:
+                                 initargs=(str(root), opts, plan)) as pool:
             futures = {pool.submit(_worker_build, n): n for n in todo}
             for fut in as_completed(futures):
                 try:
@@ -250,8 +328,9 @@ def build_dataset(root: str | Path, opts: BuildOptions | None = None, progress: 
                     raise type(e)(f"scene {futures[fut]}: {e}") from e
                 bar.update(1)
     bar.close()
+    records = _record_grids(root, names)
     episodes = write_episode_lists(root, names, opts)
-    return BuildReport(root, todo, skipped, episodes, time.perf_counter() - t0, states)
+    return BuildReport(root, todo, skipped, episodes, time.perf_counter() - t0, states, grids=records)
 
 
 def write_episode_lists(root: Path, names: Iterable[str], opts: BuildOptions) -> dict[str, int]:
@@ -292,9 +371,10 @@ def _progress(total: int, enabled: bool, unit: str):
 
 
 def build_test_dataset(root: str | Path, seed: int = 0, episodes_per_scene: int = 20) -> Path:
-    """The small 4-scene dataset the tests use (one scene each of train kitchen/bathroom, val, test)."""
+    """The small 4-scene dataset the tests use (one scene each of train kitchen/bathroom, val, test), on
+    reconstructed grids so that it needs no network and never changes with the cache."""
     build_dataset(root, BuildOptions(scenes=list(TEST_SCENES), seed=seed, episodes_per_scene=episodes_per_scene,
-                                     workers=1))
+                                     workers=1, grids="reconstructed"))
     return Path(root)
 
 

@@ -26,13 +26,27 @@ class Manifest:
     noise: dict = field(default_factory=dict)
     build: dict = field(default_factory=dict)
     format_version: int = MANIFEST_VERSION
+    # Where each scene's reachable cells came from ({scene: {"source": ..., counts, "fallback": why}}) and what
+    # decided it (the build's grid inputs); both are part of what the dataset is, so the fingerprint covers them.
+    grids: dict[str, dict] = field(default_factory=dict)
+    grid_policy: dict | None = None
 
     def to_json(self) -> dict:
-        return {
+        out = {
             "format_version": self.format_version, "source": self.source, "seed": self.seed,
             "features": self.features, "noise": self.noise,
             "scenes": [{"name": n, "room_type": r} for n, r in self.scenes.items()], "build": self.build,
         }
+        if self.grid_policy is not None:
+            out["grid_policy"] = self.grid_policy
+        if self.grids:
+            out["grids"] = {n: self.grids[n] for n in self.scenes if n in self.grids}
+        return out
+
+    def grid_source(self, scene: str) -> str | None:
+        """The recorded source of a scene's cells (None when the manifest does not say)."""
+        rec = self.grids.get(scene)
+        return str(rec["source"]) if rec and "source" in rec else None
 
     @classmethod
     def from_json(cls, d: object, path: str | Path) -> "Manifest":
@@ -63,8 +77,19 @@ class Manifest:
             if s["name"] in scenes:
                 raise DatasetError(path, f"scenes[{i}]", f"scene {s['name']!r} listed twice")
             scenes[s["name"]] = s["room_type"]
+        grids = d.get("grids") or {}
+        if not isinstance(grids, dict) or not all(isinstance(v, dict) and isinstance(v.get("source"), str)
+                                                  for v in grids.values()):
+            raise DatasetError(path, "grids", "want {scene: {\"source\": str, ...}}")
+        unknown = sorted(set(grids) - set(scenes))
+        if unknown:
+            raise DatasetError(path, "grids", f"grid sources for scenes the manifest does not list: {unknown[:3]}")
+        policy = d.get("grid_policy")
+        if policy is not None and not isinstance(policy, dict):
+            raise DatasetError(path, "grid_policy", f"must be an object, got {policy!r:.60}")
         return cls(source=str(need("source", str)), seed=int(need("seed", int)), scenes=scenes, features=features,
-                   noise=dict(d.get("noise") or {}), build=dict(d.get("build") or {}), format_version=version)
+                   noise=dict(d.get("noise") or {}), build=dict(d.get("build") or {}), format_version=version,
+                   grids={k: dict(v) for k, v in grids.items()}, grid_policy=policy)
 
 
 def write_manifest(root: str | Path, manifest: Manifest) -> None:
