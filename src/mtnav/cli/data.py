@@ -50,9 +50,24 @@ def register(sub: argparse._SubParsersAction) -> None:
     c.add_argument("--max-problems", type=int, default=200, help="print at most this many problems")
     c.set_defaults(func=_check)
 
-    g = dsub.add_parser("grids", help="measure the reconstructed reachable grids against a grid file")
-    g.add_argument("reachable", type=Path, help="reachable-positions JSON {scene: [[x, z], ...]} (real grids)")
+    g = dsub.add_parser("grids", help="measure our reachable grids (reconstructed, real, with walls) against a "
+                                      "grid file of known reachable cells")
+    g.add_argument("reachable", type=Path, help="reachable-positions JSON {scene: [[x, z], ...]} (known real cells, "
+                                                "e.g. a lower bound of the grids)")
+    g.add_argument("--alfworld", type=Path, default=None,
+                   help="the alfworld wheel or folder (default: the cache, downloaded on first use)")
+    g.add_argument("--no-download", action="store_true", help="never fetch the alfworld wheel")
+    g.add_argument("--episodes", type=Path, default=None,
+                   help="a folder of episode lists ({room}_val_22.pkl): their start cells count as known reachable")
     g.set_defaults(func=_grids)
+
+    st = dsub.add_parser("stats", help="states and mean shortest paths per room type; how an episode list fits")
+    st.add_argument("root", type=Path, help="dataset folder")
+    st.add_argument("--episodes", type=Path, default=None,
+                    help="a folder of episode lists made elsewhere ({room}_val_22.pkl, e.g. the released ones)")
+    st.add_argument("--split", choices=("val", "test"), default="val", help="which lists of --episodes")
+    st.add_argument("--per-room", type=int, default=250, help="entries read from each list (default 250)")
+    st.set_defaults(func=_stats)
 
     s = dsub.add_parser("show", help="draw a scene top-down as a PNG")
     s.add_argument("root", type=Path, help="dataset folder")
@@ -60,6 +75,8 @@ def register(sub: argparse._SubParsersAction) -> None:
     s.add_argument("--state", default=None, help="a state key x|z|rotation|horizon: draw its view and what it sees "
                         "(write --state=KEY when the key starts with '-')")
     s.add_argument("--out", type=Path, default=None, help="PNG path (default: <scene>[_<state>].png here)")
+    s.add_argument("--no-compare", action="store_true",
+                   help="draw only the scene's own grid (default: also mark where another grid of the scene differs)")
     s.set_defaults(func=_show)
 
 
@@ -79,12 +96,15 @@ def _build(args: argparse.Namespace) -> int:
 
 def _check(args: argparse.Namespace) -> int:
     from mtnav.offline.check import check_dataset
+    from mtnav.offline.grid_info import grid_sources, summarize_sources
 
     problems = check_dataset(args.root)
     for p in problems[: args.max_problems]:
         print(p)
     if len(problems) > args.max_problems:
         print(f"... and {len(problems) - args.max_problems} more")
+    if args.root.is_dir():
+        print(f"{args.root}: {summarize_sources(grid_sources(args.root))}")
     errors = sum(p.severity == "error" for p in problems)
     if errors:
         print(f"{args.root}: {errors} error(s), {len(problems) - errors} warning(s)", file=sys.stderr)
@@ -94,21 +114,70 @@ def _check(args: argparse.Namespace) -> int:
 
 
 def _grids(args: argparse.Namespace) -> int:
-    from mtnav.world.reachability import reconstruction_report
+    from mtnav.world.grid_report import ithor_report, robothor_report
+    from mtnav.world.grid_sources import ROBOTHOR_SET, read_grid_plan
     from mtnav.world.thor import load_reachable_json
 
-    report = reconstruction_report(load_reachable_json(args.reachable))
-    print(f"{'room type':<12} {'scenes':>6} {'precision':>9} {'recall':>7} {'median cells ours/file':>23}")
-    for room, r in report.items():
-        print(f"{room:<12} {r['n_scenes']:>6} {r['precision']:>9.3f} {r['recall']:>7.3f} "
-              f"{r['median_pred']:>11.0f} / {r['median_truth']:<9.0f}")
+    reference = load_reachable_json(args.reachable)
+    report: dict = {}
+    if any(n.startswith("FloorPlan") and n not in ROBOTHOR_SET for n in reference):
+        plan = read_grid_plan("auto", alfworld=args.alfworld, download=not args.no_download)
+        if plan.real is None:
+            print(f"no real grids ({plan.real_note}): measuring the reconstruction only", file=sys.stderr)
+        extra = _episode_cells(args.episodes) if args.episodes else None
+        report.update(ithor_report(reference, plan.real, extra))
+    if any(n in ROBOTHOR_SET for n in reference):
+        for kind, rows in robothor_report(reference).items():
+            report.setdefault(kind, {}).update(rows)
+    print(f"{'grid':<16} {'room type':<12} {'scenes':>6} {'precision':>9} {'recall':>7} {'recall alf.':>11} "
+          f"{'recall eps':>10} {'on wall':>7} {'mean path':>9} {'median cells ours/file':>23}")
+    for kind, rows in report.items():
+        for room, r in rows.items():
+            opt = lambda k, f: (f"{r[k]:{f}}" if k in r else "-")
+            print(f"{kind:<16} {room:<12} {r['n_scenes']:>6} {r['precision']:>9.3f} {r['recall']:>7.3f} "
+                  f"{opt('recall_alfworld', '.3f'):>11} {opt('recall_extra', '.3f'):>10} {opt('on_wall', 'd'):>7} "
+                  f"{opt('mean_path', '.2f'):>9} {r['median_pred']:>11.0f} / {r['median_truth']:<9.0f}")
     print(json.dumps(report, sort_keys=True))
+    return 0
+
+
+def _episode_cells(folder: Path) -> dict[str, set]:
+    """Start cells (lattice) of every episode list in a folder, by scene."""
+    from mtnav.constants import GRID_SIZE
+    from mtnav.offline.episodes import read_episodes
+    from mtnav.offline.keys import parse_key
+
+    out: dict[str, set] = {}
+    for path in sorted(folder.glob("*_22.pkl")):
+        for e in read_episodes(path):
+            x, z, _, _ = parse_key(e.state)
+            out.setdefault(e.scene, set()).add((round(x / GRID_SIZE), round(z / GRID_SIZE)))
+    return out
+
+
+def _stats(args: argparse.Namespace) -> int:
+    from mtnav.offline.reader import OfflineDataset
+    from mtnav.offline.stats import episode_fit, world_stats
+
+    ds = OfflineDataset(args.root)
+    world = world_stats(ds)
+    fit = episode_fit(ds, args.episodes, args.split, args.per_room) if args.episodes else {}
+    print(f"{'room type':<12} {'scenes':>6} {'states':>8} {'visible':>8} {'mean path':>9}" +
+          (f" | {'listed':>6} {'on grid':>7} {'snapped':>7} {'skipped':>7} {'mean path':>9}" if fit else ""))
+    for room, w in world.items():
+        line = f"{room:<12} {w['scenes']:>6} {w['states']:>8} {w['visible']:>8} {w['mean_path']:>9.2f}"
+        if room in fit:
+            f = fit[room]
+            line += (f" | {f['listed']:>6} {f['on_grid']:>7} {f['snapped']:>7} {f['skipped']:>7} "
+                     f"{f['mean_path']:>9.2f}")
+        print(line)
+    print(json.dumps({"world": world, "episodes": fit}, sort_keys=True))
     return 0
 
 
 def _show(args: argparse.Namespace) -> int:
     from mtnav.viz.scene_map import show_scene
 
-    out = show_scene(args.root, args.scene, state=args.state, out=args.out)
+    out = show_scene(args.root, args.scene, state=args.state, out=args.out, compare=not args.no_compare)
     print(out)
     return 0

@@ -11,7 +11,6 @@ import json
 import os
 import time
 import warnings
-from collections import Counter
 from collections.abc import Iterable
 from concurrent.futures import ProcessPoolExecutor, as_completed
 from dataclasses import dataclass, field
@@ -24,6 +23,7 @@ from mtnav.constants import ITHOR_SCENES, ROBOTHOR_TRAIN, ROBOTHOR_VAL, ROOM_TYP
 from mtnav.offline.compact import CompactFeatures, CompactStore
 from mtnav.offline.episodes import draw_episodes, write_episodes
 from mtnav.offline.graph import build_state_space
+from mtnav.offline.grid_info import summarize_sources
 from mtnav.offline.layout import class_visibility, object_classes
 from mtnav.offline.manifest import Manifest, read_manifest, write_manifest
 from mtnav.offline.paths import class_distances, optimal_actions
@@ -92,22 +92,10 @@ class BuildReport:
     states: int = 0
     grids: dict[str, dict] = field(default_factory=dict)  # scene -> its grid record (manifest's "grids")
 
-    def grid_summary(self) -> str:
-        """``grids: 118 real:alfworld-0.4.2, 2 reconstructed (fallback: FloorPlan5 not in the wheel, ...)``."""
-        if not self.grids:
-            return ""
-        counts = Counter(r["source"] for r in self.grids.values())
-        text = "grids: " + ", ".join(f"{n} {src}" for src, n in counts.most_common())
-        fallbacks = [f"{s} {r['fallback']}" for s, r in self.grids.items() if r.get("fallback")]
-        if fallbacks:
-            more = f", and {len(fallbacks) - 3} more" if len(fallbacks) > 3 else ""
-            text += f" (fell back to the reconstruction: {'; '.join(fallbacks[:3])}{more})"
-        return text
-
     def summary(self) -> str:
         size = sum(p.stat().st_size for p in self.root.rglob("*") if p.is_file())
         eps = ", ".join(f"{k} {v}" for k, v in sorted(self.episodes.items())) or "none"
-        grids = self.grid_summary()
+        grids = summarize_sources(self.grids) if self.grids else ""
         return (f"{self.root}: built {len(self.built)} scene(s) ({self.states} states), skipped "
                 f"{len(self.skipped)} already complete, in {self.seconds:.1f} s; episodes: {eps}; "
                 f"{size / 2**20:.1f} MB on disk" + (f"\n{grids}" if grids else ""))

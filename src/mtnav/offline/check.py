@@ -17,7 +17,8 @@ from mtnav.offline.layout import (
     GRID_FILE, METADATA_FILE, OPTIMAL_ACTION_FILE, VISIBLE_MAP_FILE, read_grid, read_metadata_visibility,
     read_optimal_actions, read_visible_map,
 )
-from mtnav.offline.manifest import read_manifest
+from mtnav.offline.grid_info import scene_json_source
+from mtnav.offline.manifest import MANIFEST_FILE, Manifest, read_manifest
 from mtnav.offline.paths import actions_consistent
 from mtnav.offline.reader import (
     COMPLETE_MARKER, FEATURE_TABLES_FILE, load_feature_tables, missing_files, scene_sort_key,
@@ -56,8 +57,27 @@ def check_dataset(root: str | Path) -> list[Problem]:
         scene = _check_scene(root / name, ours, log)
         if scene is not None:
             scenes[name] = scene
+    if manifest is not None:
+        _check_grid_sources(root, manifest, names, log)
     _check_episodes(root / EPISODE_DIR, scenes, log)
     return log.problems
+
+
+def _check_grid_sources(root: Path, manifest: Manifest, names: list[str], log: ProblemLog) -> None:
+    """The manifest's grid record of each scene agrees with the scene's own file; fallbacks are named."""
+    for name in names:
+        rec = manifest.grids.get(name)
+        if rec is None:
+            continue
+        mine = scene_json_source(root / name)
+        if mine is not None and mine != rec["source"]:
+            log.add(root / name / SCENE_FILE, "reachable_source", f"is {mine!r} but the manifest records "
+                    f"{rec['source']!r}: the scene was built with other grids than the dataset says")
+        if rec.get("fallback"):
+            log.add(root / MANIFEST_FILE, f"grids/{name}", "reachable cells reconstructed from geometry, not the "
+                    f"real grid: {rec['fallback']}", "warning")
+        elif rec.get("note"):
+            log.add(root / MANIFEST_FILE, f"grids/{name}", str(rec["note"]), "warning")
 
 
 def _check_tables(path: Path, log: ProblemLog) -> None:

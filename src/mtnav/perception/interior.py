@@ -7,13 +7,18 @@ or a painting a little beyond the last cells is still seen). The interior is
 1. the reachable cells dilated by ``DILATION`` (kept within the floor rectangle, or the rooms, when given);
 2. united with every object's footprint (furniture stands inside the room; floor, windows, walls excepted);
 3. morphologically closed by ``CLOSING``: a strip narrower than 2 × ``CLOSING`` between the dilated cells and a
-   footprint is floor the agent could not quite reach, not a wall (so what remains outside is at least that thick);
+   footprint is floor the agent could not quite reach, not a wall (so what remains outside is at least that thick).
+   With the real grids the cells stop where the simulator stops the agent, often well short of the furniture
+   (a side table 0.8 m past the last cell of a corridor by a bed): at 0.1 m the gap read as wall and 27 of the
+   first 250 released bedroom val episodes had a goal no state could see; at 0.3 m none has, and the (state,
+   class) pairs seen grow by 0.3-2.5 % per room type (the README's grid table has the figures);
 4. with enclosed pockets filled: a wall is outside space connected to the outside, not unreachable floor behind
    a bed.
 
 Limits: an interior wall thinner than the gap between the reachable rows on its two sides (0.5 m on the 0.25 m
-grid) is not found, so in RoboTHOR apartments sight may pass through thin walls between rooms; procedural
-apartments have ``Wall`` objects, which occlude as boxes. In single-room iTHOR scenes the mask only clips what
+grid) is not found, so the mask alone lets sight pass through thin walls between rooms; procedural apartments,
+and RoboTHOR apartments built with known-free cells (``world.robothor_walls``), have ``Wall`` objects, which
+occlude as boxes. In single-room iTHOR scenes the mask only clips what
 lies beyond the room's edge and behind its re-entrant corners.
 
 Seen from one camera position the interior is summarised by its *isovist*: the free horizontal distance in each
@@ -31,7 +36,7 @@ from mtnav.world.scene import Scene
 
 RESOLUTION = 0.05  # metres per mask pixel
 DILATION = 0.25  # metres around a reachable cell centre that count as interior (agent radius 0.2 + slack)
-CLOSING = 0.1  # metres: non-interior strips thinner than twice this are gaps, not walls
+CLOSING = 0.3  # metres: non-interior strips thinner than twice this are gaps, not walls
 WALL_MARGIN = 0.15  # metres a sight line may run outside the interior (to reach wall-mounted objects)
 N_AZIMUTH = 360  # isovist directions, 1° apart; azimuth 0 = +z, 90 = +x (the rotation convention)
 STRUCTURAL_TYPES: frozenset[str] = frozenset({"Floor", "Window", "Wall"})  # their boxes are not room interior

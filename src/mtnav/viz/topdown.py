@@ -8,9 +8,11 @@ from __future__ import annotations
 
 import math
 from collections.abc import Iterable, Sequence
+from dataclasses import dataclass
 from pathlib import Path
 
 import matplotlib
+import numpy as np
 
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
@@ -18,7 +20,9 @@ from matplotlib.patches import Polygon, Rectangle  # noqa: E402
 
 from mtnav.constants import CLASS_INDEX, FIELD_OF_VIEW, GRID_SIZE, TARGET_CLASSES, VISIBILITY_DISTANCE  # noqa: E402
 from mtnav.fileio import atomic_path  # noqa: E402
+from mtnav.world.grid_cells import cell_set, from_lattice  # noqa: E402
 from mtnav.world.scene import Scene  # noqa: E402
+from mtnav.world.walls import WALL_TYPE  # noqa: E402
 
 _CMAP = plt.get_cmap("tab20", 20)
 
@@ -34,28 +38,69 @@ def class_colour(object_type: str) -> tuple[float, float, float, float]:
     return (0.55, 0.55, 0.55, 0.35)
 
 
+@dataclass(frozen=True)
+class GridComparison:
+    """Another grid of the same scene to draw against its own: cells only in one of them stand out."""
+
+    cells: np.ndarray  # (n, 2) x, z
+    label: str  # e.g. "reconstructed", "real:alfworld-0.4.2"
+
+
+def grid_difference(mine: np.ndarray, other: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(both, only mine, only other) as (k, 2) x, z arrays."""
+    a, b = cell_set(mine), cell_set(other)
+
+    def arr(s: set) -> np.ndarray:
+        return from_lattice(np.array(sorted(s), dtype=np.int64).reshape(-1, 2))
+
+    return arr(a & b), arr(a - b), arr(b - a)
+
+
+def comparison_caption(scene: Scene, compare: GridComparison | None) -> str:
+    """``grid: real:alfworld-0.4.2, 164 cells; vs reconstructed: 35 only here, 60 only there``."""
+    n = 0 if scene.reachable is None else len(scene.reachable)
+    text = f"grid: {scene.reachable_source or 'unknown source'}, {n} cells"
+    if compare is not None and scene.reachable is not None:
+        _, mine, other = grid_difference(scene.reachable, compare.cells)
+        text += f"; vs {compare.label}: {len(mine)} only here (green), {len(other)} only there (red x)"
+    return text
+
+
+def _draw_cells(ax: plt.Axes, scene: Scene, compare: GridComparison | None) -> None:
+    if scene.reachable is None or not len(scene.reachable):
+        return
+    if compare is None:
+        ax.scatter(scene.reachable[:, 0], scene.reachable[:, 1], s=6, c="#3a7bd5", marker="s", lw=0, zorder=2)
+        return
+    both, mine, other = grid_difference(scene.reachable, compare.cells)
+    ax.scatter(both[:, 0], both[:, 1], s=6, c="#3a7bd5", marker="s", lw=0, zorder=2)
+    ax.scatter(mine[:, 0], mine[:, 1], s=10, c="#2ca02c", marker="s", lw=0, zorder=2)
+    ax.scatter(other[:, 0], other[:, 1], s=14, c="#d62728", marker="x", lw=0.8, zorder=2)
+
+
 def draw_scene(
     ax: plt.Axes,
     scene: Scene,
     pose: Sequence[float] | None = None,
     highlight: Iterable[str] = (),
     label_targets: bool = True,
+    compare: GridComparison | None = None,
 ) -> None:
     """Draw ``scene`` on ``ax`` (x to the right, z up). ``pose`` = (x, z, rotation, horizon) adds the view cone;
-    ``highlight`` are objectIds drawn with a thick outline (e.g. the objects visible from that pose)."""
+    ``highlight`` are objectIds drawn with a thick outline (e.g. the objects visible from that pose); ``compare``
+    marks the cells only the scene's grid has (green) and only the other grid has (red x)."""
     x0, z0, x1, z1 = scene.floor
     ax.add_patch(Rectangle((x0, z0), x1 - x0, z1 - z0, facecolor=(0.96, 0.94, 0.9), edgecolor="black", lw=1.2))
     for rx0, rz0, rx1, rz1 in scene.rooms:
         ax.add_patch(Rectangle((rx0, rz0), rx1 - rx0, rz1 - rz0, fill=False, edgecolor="black", lw=0.8))
-    if scene.reachable is not None and len(scene.reachable):
-        ax.scatter(scene.reachable[:, 0], scene.reachable[:, 1], s=6, c="#3a7bd5", marker="s", lw=0, zorder=2)
+    _draw_cells(ax, scene, compare)
     highlight = set(highlight)
     seen_types: dict[str, tuple] = {}
     # Big objects first so small ones stay on top.
     for obj in sorted(scene.objects, key=lambda o: -o.size[0] * o.size[2]):
         if obj.object_type == "Floor":
             continue
-        colour = class_colour(obj.object_type)
+        colour = (0.1, 0.1, 0.1, 0.9) if obj.object_type == WALL_TYPE else class_colour(obj.object_type)
         lo, hi = obj.lo, obj.hi
         hl = obj.object_id in highlight
         ax.add_patch(Rectangle(
@@ -110,15 +155,18 @@ def save_scene_png(
     pose: Sequence[float] | None = None,
     highlight: Iterable[str] = (),
     title: str | None = None,
+    compare: GridComparison | None = None,
 ) -> Path:
-    """Write the top-down map of ``scene`` as a PNG (atomically) and return its path."""
+    """Write the top-down map of ``scene`` as a PNG (atomically) and return its path; the title's second line
+    says where the grid came from (and, with ``compare``, how it differs from the other grid)."""
     x0, z0, x1, z1 = scene.floor
     w = max(4.0, min(12.0, (x1 - x0) * 1.1 + 2.5))
     h = max(3.5, min(10.0, (z1 - z0) * 1.1 + 0.8))
     fig, ax = plt.subplots(figsize=(w, h), dpi=110)
     try:
-        draw_scene(ax, scene, pose=pose, highlight=highlight)
-        ax.set_title(title or f"{scene.name} ({scene.room_type}, {scene.source or 'unknown source'})", fontsize=9)
+        draw_scene(ax, scene, pose=pose, highlight=highlight, compare=compare)
+        head = title or f"{scene.name} ({scene.room_type}, {scene.source or 'unknown source'})"
+        ax.set_title(f"{head}\n{comparison_caption(scene, compare)}", fontsize=8)
         fig.tight_layout()
     except BaseException:
         plt.close(fig)
