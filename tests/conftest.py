@@ -2,9 +2,14 @@
 
 from __future__ import annotations
 
+import base64
+import hashlib
+import io
 import os
+import zipfile
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 REPO = Path(__file__).resolve().parents[1]
@@ -40,3 +45,41 @@ def test_dataset(tmp_path_factory) -> Path:
     from mtnav.offline.build import build_test_dataset
 
     return build_test_dataset(tmp_path_factory.mktemp("data") / "ithor4")
+
+
+def _record_hash(data: bytes) -> str:
+    return base64.urlsafe_b64encode(hashlib.sha256(data).digest()).rstrip(b"=").decode()
+
+
+def write_wheel(path: Path, layouts: dict[str, object], dist: str = "alfworld-9.9", tamper: str | None = None) -> Path:
+    """A wheel in alfworld's layout built here (no network): ``layouts`` maps a scene to what its
+    ``FloorPlan{N}-layout.npy`` holds (an array, saved with np.save, or raw bytes). ``tamper`` names a scene whose
+    bytes are changed after RECORD was written (a damaged wheel)."""
+    files: dict[str, bytes] = {}
+    for scene, value in layouts.items():
+        if isinstance(value, bytes):
+            data = value
+        else:
+            buf = io.BytesIO()
+            np.save(buf, value, allow_pickle=True)
+            data = buf.getvalue()
+        files[f"alfworld/gen/layouts/{scene}-layout.npy"] = data
+    files["alfworld/__init__.py"] = b""
+    files[f"{dist}.dist-info/METADATA"] = b"Metadata-Version: 2.1\nName: alfworld\n"
+    lines = [f"{name},sha256={_record_hash(data)},{len(data)}" for name, data in files.items()]
+    files[f"{dist}.dist-info/RECORD"] = ("\n".join(lines + [f"{dist}.dist-info/RECORD,,"]) + "\n").encode()
+    if tamper is not None:
+        key = f"alfworld/gen/layouts/{tamper}-layout.npy"
+        files[key] = files[key][:-8] + bytes(8)
+    with zipfile.ZipFile(path, "w") as zf:
+        for name, data in files.items():
+            zf.writestr(name, data)
+    return path
+
+
+@pytest.fixture
+def make_wheel(tmp_path):
+    """``make_wheel(layouts, name="w.whl", **kw)`` -> the path of a test-built alfworld wheel (``write_wheel``)."""
+    def make(layouts: dict[str, object], name: str = "alfworld-9.9-py3-none-any.whl", **kw) -> Path:
+        return write_wheel(tmp_path / name, layouts, **kw)
+    return make

@@ -197,6 +197,10 @@ def plan_for(opts: BuildOptions, names: list[str]) -> GridPlan | None:
     plan = read_grid_plan(opts.grids, opts.reachable, opts.alfworld, opts.free_cells, opts.download,
                           need_real=any(n in ITHOR_SCENES for n in names))
     fallbacks = ithor_fallbacks(plan, names)
+    if fallbacks and plan.mode == "real":
+        first = "; ".join(f"{s}: {why}" for s, why in list(fallbacks.items())[:3])
+        raise ValueError(f"--grids real: {len(fallbacks)} iTHOR scene(s) have no real grid ({first}); use --grids "
+                         "auto to fall back to the reconstruction for them, or give their cells with --reachable")
     if fallbacks:
         first = "; ".join(f"{s}: {why}" for s, why in list(fallbacks.items())[:2])
         warnings.warn(f"{len(fallbacks)} iTHOR scene(s) get reconstructed reachable grids instead of the real ones "

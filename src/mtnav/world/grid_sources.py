@@ -188,7 +188,7 @@ def read_grid_plan(mode: str = "auto", reachable: Path | None = None, alfworld: 
         except RealGridError as e:
             plan.real_note = str(e)
     if plan.real is None and mode == "real":
-        raise RuntimeError(f"--grids real: no real grids ({plan.real_note}); give the wheel with --alfworld "
+        raise ValueError(f"--grids real: no real grids ({plan.real_note}); give the wheel with --alfworld "
                            "(pip download --no-deps alfworld==0.4.2) or use --grids auto")
     return plan
 

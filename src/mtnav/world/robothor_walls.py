@@ -9,9 +9,11 @@ the walls in place, plus the variant's own known cells, the 4-connected set hold
 from __future__ import annotations
 
 from collections.abc import Mapping
+from dataclasses import replace
 
 import numpy as np
 
+from mtnav.constants import AGENT_RADIUS, GRID_SIZE
 from mtnav.world.grid_cells import cell_set, components_4, from_lattice
 from mtnav.world.reachability import free_cells
 from mtnav.world.scene import Scene
@@ -24,27 +26,33 @@ def _union(known: Mapping[str, np.ndarray]) -> np.ndarray:
     return np.unique(np.concatenate([np.asarray(c, dtype=np.float64).reshape(-1, 2) for c in known.values()]), axis=0)
 
 
-def _bare_scene(name: str, union: np.ndarray) -> Scene:
-    """The variant's objects with the floor drawn around the apartment's known cells (all variants)."""
-    from mtnav.world.thor import _floor_from_cells, load_thor_scene
+def floor_around(cells: np.ndarray) -> tuple[float, float, float, float]:
+    """The floor rectangle of known cells: the wall is between AGENT_RADIUS and AGENT_RADIUS + GRID_SIZE beyond the
+    outermost cell, so the extent is drawn half-way (as ``thor`` does for RoboTHOR cells from a file)."""
+    margin = AGENT_RADIUS + GRID_SIZE / 2
+    lo, hi = cells.min(axis=0) - margin, cells.max(axis=0) + margin
+    return float(lo[0]), float(lo[1]), float(hi[0]), float(hi[1])
 
-    scene = load_thor_scene(name, rebuild=False)
-    scene.floor = _floor_from_cells(union)
-    return scene
 
-
-def rebuild_apartment_walls(known: Mapping[str, np.ndarray], rules: WallRules = DEFAULT_WALL_RULES) -> list[WallRun]:
-    """The wall runs of one apartment from its variants' known-free cells ``{variant: (n, 2) x, z}``."""
+def rebuild_walls(scenes: Mapping[str, Scene], known: Mapping[str, np.ndarray],
+                  rules: WallRules = DEFAULT_WALL_RULES) -> list[WallRun]:
+    """The wall runs of one apartment: ``scenes`` are its variants (objects; their cells are not used), ``known``
+    their known-free cells ``{variant: (n, 2) x, z}`` (variants without scenes only add to the union)."""
     union = _union(known)
     runs = wall_runs(lattice_of(union), rules)
     if not runs:
         return []
-    lat_known = {v: lattice_of(np.asarray(c).reshape(-1, 2)) for v, c in known.items()}
+    lat_known = {v: lattice_of(np.asarray(c).reshape(-1, 2)) for v, c in known.items() if v in scenes}
     candidates = {}
-    for v in known:
-        free = lattice_of(free_cells(_bare_scene(v, union)))
+    for v in lat_known:
+        free = lattice_of(free_cells(_floored(scenes[v], union)))
         candidates[v] = np.unique(np.concatenate([free.reshape(-1, 2), lat_known[v]]), axis=0)
     return keep_doors(runs, lat_known, candidates)
+
+
+def _floored(scene: Scene, union: np.ndarray) -> Scene:
+    """A copy of ``scene`` with the floor drawn around the apartment's known cells (RoboTHOR has no floor box)."""
+    return replace(scene, floor=floor_around(union), objects=list(scene.objects), reachable=None)
 
 
 def with_walls(scene: Scene, runs: list[WallRun]) -> Scene:
@@ -53,19 +61,35 @@ def with_walls(scene: Scene, runs: list[WallRun]) -> Scene:
     return scene
 
 
-def robothor_scene_with_walls(name: str, runs: list[WallRun], known: Mapping[str, np.ndarray],
-                              known_name: str) -> Scene:
-    """RoboTHOR scene ``name`` with the apartment's walls and cells rebuilt with them (see the module docstring)."""
-    union = _union(known)
-    scene = with_walls(_bare_scene(name, union), runs)
-    own = cell_set(np.asarray(known.get(name, np.zeros((0, 2)))).reshape(-1, 2))
-    cand = cell_set(free_cells(scene)) | own
+def scene_with_walls(scene: Scene, runs: list[WallRun], known: Mapping[str, np.ndarray], known_name: str) -> Scene:
+    """A copy of ``scene`` (one variant, ``known`` holding its cells under ``scene.name`` if any) with the walls and
+    its cells rebuilt with them: free cells of the geometry plus its own known cells, the 4-connected set holding
+    most of those (then the largest)."""
+    out = with_walls(_floored(scene, _union(known)), runs)
+    own = cell_set(np.asarray(known.get(scene.name, np.zeros((0, 2)))).reshape(-1, 2))
+    cand = cell_set(free_cells(out)) | own
     comps = components_4(from_lattice(np.array(sorted(cand)))) if cand else []
     if not comps:
-        raise ValueError(f"scene {name}: no free cells with the rebuilt walls")
+        raise ValueError(f"scene {scene.name}: no free cells with the rebuilt walls")
     best = max(comps, key=lambda c: (len(cell_set(c) & own), len(c)))
-    scene.reachable, scene.reachable_source = best, WALLS_SOURCE_PREFIX + known_name
-    return scene
+    out.reachable, out.reachable_source = best, WALLS_SOURCE_PREFIX + known_name
+    return out
 
 
-__all__ = ["rebuild_apartment_walls", "with_walls", "robothor_scene_with_walls", "WALLS_SOURCE_PREFIX"]
+def rebuild_apartment_walls(known: Mapping[str, np.ndarray], rules: WallRules = DEFAULT_WALL_RULES) -> list[WallRun]:
+    """``rebuild_walls`` for a real RoboTHOR apartment: its variants' objects from procthor's metadata."""
+    from mtnav.world.thor import load_thor_scene
+
+    return rebuild_walls({v: load_thor_scene(v, rebuild=False) for v in known}, known, rules)
+
+
+def robothor_scene_with_walls(name: str, runs: list[WallRun], known: Mapping[str, np.ndarray],
+                              known_name: str) -> Scene:
+    """``scene_with_walls`` for real RoboTHOR scene ``name``."""
+    from mtnav.world.thor import load_thor_scene
+
+    return scene_with_walls(load_thor_scene(name, rebuild=False), runs, known, known_name)
+
+
+__all__ = ["WALLS_SOURCE_PREFIX", "floor_around", "rebuild_walls", "with_walls", "scene_with_walls",
+           "rebuild_apartment_walls", "robothor_scene_with_walls"]
