@@ -51,7 +51,7 @@ def test_real_cells_for_the_scenes_of_the_wheel_and_a_named_fallback_for_the_oth
     assert manifest.grids[OTHER]["source"] == "reconstructed"
     assert manifest.grids[OTHER]["fallback"] == f"not in {wheel.name}"
     assert manifest.grid_policy["real"]["origin"] == wheel.name and len(manifest.grid_policy["real"]["sha256"]) == 64
-    assert "grids: 1 real:alfworld-9.9, 1 reconstructed (fell back to the reconstruction: FloorPlan424" \
+    assert f"grids: 1 real:alfworld-9.9, 1 reconstructed (fell back to the reconstruction: {OTHER}: not in" \
         in report.summary()
     # The scene holds exactly the fitted cells, and says where they came from.
     desc = OfflineDataset(tmp_path / "d").open_scene(REAL, with_features=False).scene_description()

@@ -123,7 +123,7 @@ def test_a_cached_file_that_is_not_the_pinned_wheel_is_fetched_again(pinned, tmp
 def test_no_network_or_no_downloads_means_no_wheel_and_says_why(pinned, monkeypatch):
     pip = FakePip(None, 1, "ERROR: Could not find a version\nNetwork is unreachable")
     failed = alfworld_fetch.fetch_wheel(runner=pip)
-    assert failed.path is None and "Network is unreachable" in failed.note and "exit 1" in failed.note
+    assert failed.path is None and "exit 1, no network?" in failed.note and "Could not find a version" in failed.note
     silent = alfworld_fetch.fetch_wheel(runner=FakePip(None))  # pip "succeeds" but leaves no wheel
     assert silent.path is None and "wrote no" in silent.note
     monkeypatch.setenv("MTNAV_NO_DOWNLOAD", "1")

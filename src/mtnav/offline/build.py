@@ -23,7 +23,7 @@ from mtnav.constants import ITHOR_SCENES, ROBOTHOR_TRAIN, ROBOTHOR_VAL, ROOM_TYP
 from mtnav.offline.compact import CompactFeatures, CompactStore
 from mtnav.offline.episodes import draw_episodes, write_episodes
 from mtnav.offline.graph import build_state_space
-from mtnav.offline.grid_info import summarize_sources
+from mtnav.offline.grid_info import group_reasons, summarize_sources
 from mtnav.offline.layout import class_visibility, object_classes
 from mtnav.offline.manifest import Manifest, read_manifest, write_manifest
 from mtnav.offline.paths import class_distances, optimal_actions
@@ -198,13 +198,12 @@ def plan_for(opts: BuildOptions, names: list[str]) -> GridPlan | None:
                           need_real=any(n in ITHOR_SCENES for n in names))
     fallbacks = ithor_fallbacks(plan, names)
     if fallbacks and plan.mode == "real":
-        first = "; ".join(f"{s}: {why}" for s, why in list(fallbacks.items())[:3])
-        raise ValueError(f"--grids real: {len(fallbacks)} iTHOR scene(s) have no real grid ({first}); use --grids "
-                         "auto to fall back to the reconstruction for them, or give their cells with --reachable")
+        raise ValueError(f"--grids real: {len(fallbacks)} iTHOR scene(s) have no real grid ({group_reasons(fallbacks)});"
+                         " use --grids auto to fall back to the reconstruction for them, or give their cells with "
+                         "--reachable")
     if fallbacks:
-        first = "; ".join(f"{s}: {why}" for s, why in list(fallbacks.items())[:2])
         warnings.warn(f"{len(fallbacks)} iTHOR scene(s) get reconstructed reachable grids instead of the real ones "
-                      f"({first}); the manifest records which", stacklevel=3)
+                      f"({group_reasons(fallbacks)}); the manifest records which", stacklevel=3)
     return plan
 
 

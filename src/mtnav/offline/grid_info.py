@@ -66,11 +66,19 @@ def summarize_sources(records: dict[str, dict]) -> str:
         return "grids: no scenes"
     counts = Counter(r["source"] for r in records.values())
     text = "grids: " + ", ".join(f"{n} {src}" for src, n in counts.most_common())
-    fallbacks = [f"{s}: {r['fallback']}" for s, r in records.items() if r.get("fallback")]
+    fallbacks = {s: str(r["fallback"]) for s, r in records.items() if r.get("fallback")}
     if fallbacks:
-        more = f", and {len(fallbacks) - 3} more" if len(fallbacks) > 3 else ""
-        text += f" (fell back to the reconstruction: {'; '.join(fallbacks[:3])}{more})"
+        text += f" (fell back to the reconstruction: {group_reasons(fallbacks)})"
     return text
 
 
-__all__ = ["DOWNLOADED", "scene_json_source", "grid_sources", "summarize_sources"]
+def group_reasons(reasons: dict[str, str]) -> str:
+    """``FloorPlan1, FloorPlan2, FloorPlan3 and 117 more: <why>; FloorPlan9: <why>`` (scenes grouped by reason)."""
+    why: dict[str, list[str]] = {}
+    for scene, reason in reasons.items():
+        why.setdefault(reason, []).append(scene)
+    return "; ".join(f"{', '.join(names[:3])}{f' and {len(names) - 3} more' if len(names) > 3 else ''}: {reason}"
+                     for reason, names in why.items())
+
+
+__all__ = ["DOWNLOADED", "scene_json_source", "grid_sources", "summarize_sources", "group_reasons"]

@@ -11,7 +11,7 @@ or a painting a little beyond the last cells is still seen). The interior is
    With the real grids the cells stop where the simulator stops the agent, often well short of the furniture
    (a side table 0.8 m past the last cell of a corridor by a bed): at 0.1 m the gap read as wall and 27 of the
    first 250 released bedroom val episodes had a goal no state could see; at 0.3 m none has, and the (state,
-   class) pairs seen grow by 0.3-2.5 % per room type (the README's grid table has the figures);
+   class) pairs in view grow by 0.8-2.5 % per room type on the real grids, 0.3 % on the reconstructed ones;
 4. with enclosed pockets filled: a wall is outside space connected to the outside, not unreachable floor behind
    a bed.
 

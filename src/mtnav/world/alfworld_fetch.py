@@ -74,8 +74,12 @@ def download_wheel(dest: Path, runner: Runner = subprocess.run, timeout: float =
         except OSError as e:
             raise RuntimeError(f"cannot run pip ({e})") from None
         if proc.returncode != 0:
-            tail = " | ".join((proc.stderr or proc.stdout or "").strip().splitlines()[-3:])
-            raise RuntimeError(f"pip download {ALFWORLD_REQUIREMENT} failed (exit {proc.returncode}): {tail}")
+            lines = (proc.stderr or proc.stdout or "").strip().splitlines()
+            errors = [ln.strip() for ln in lines if ln.strip().startswith("ERROR:")] or lines[-1:]
+            offline = any("NewConnectionError" in ln or "Network is unreachable" in ln or "Temporary failure" in ln
+                          for ln in lines)
+            raise RuntimeError(f"pip download {ALFWORLD_REQUIREMENT} failed (exit {proc.returncode}"
+                               f"{', no network?' if offline else ''}): {errors[-1] if errors else 'no output'}")
         got = out / ALFWORLD_WHEEL
         if not got.is_file():
             raise RuntimeError(f"pip download {ALFWORLD_REQUIREMENT} wrote no {ALFWORLD_WHEEL}")

@@ -3,9 +3,9 @@
 Two things separate alfworld's layouts from the grid the agent has with procthor's 5.0 objects:
 
 - **The fringe alfworld dropped.** Its layouts keep a reachable point only where the agent could also turn and
-  tilt its head there, so the cells next to walls and furniture are missing. Measured on the 120 scenes, 96 % of
-  the known reachable cells it lacks (the shared lower-bound grids, ai2thor 2.x and 5.0, and the released val
-  episodes' starts, ai2thor 2.0.2) touch one of its cells, diagonals included. So the 8-neighbours of the real
+  tilt its head there, so the cells next to walls and furniture are missing. Measured on the 120 scenes, 92 % of
+  the known reachable cells it lacks (4,099: the shared lower-bound grids, ai2thor 2.x and 5.0, and the released
+  val episodes' starts, ai2thor 2.0.2) touch one of its cells, diagonals included. So the 8-neighbours of the real
   cells come back where the 5.0 geometry leaves the agent's radius free (``restore_clearance`` from every blocking
   footprint, walls as ``reachability.walkable_extent`` bounds them); a second ring would add more unknown cells
   than known ones.

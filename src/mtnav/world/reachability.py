@@ -36,13 +36,15 @@ all iTHOR      0.691      0.944
 RoboTHOR       0.831      0.941   311                   288 (75 apartments of ``reachable/robothor.json``)
 =============  =========  ======  ====================  ==============================================
 
-Against the full (but ai2thor 2.1) ``alfworld`` grids iTHOR recall is 0.958 and precision 0.623, as those grids
-are smaller still (median 96 cells). Against the union of both grids (precision 0.76-0.83 per room type) half
-the false cells border a true cell (a one-cell fringe along walls and furniture, partly cells both grids miss)
-and a fifth lie a metre or more from any true cell, in parts of L-shaped rooms that the Floor box and the
-layout's bounding box both cover but walls close off. RoboTHOR apartments have interior walls the metadata does
-not hold: 95 % of the false cells border a true one, i.e. sit on the wall lines, and the rebuild joins rooms
-through walls, so its cell sets are good but its paths between rooms are too short; give RoboTHOR a grid file.
+Against the ``alfworld`` layouts (ai2thor 2.1, without the cells where the agent could not turn) recall is
+0.94-0.97 and precision 0.60-0.63. Against every cell known to be reachable (the shared grids, the alfworld
+layouts and the released val episodes' starts) precision is 0.76-0.84: half the false cells border a true cell
+(a one-cell fringe along walls and furniture) and a fifth lie a metre or more from any true cell, in parts of
+L-shaped rooms that the Floor box and the layout's bounding box both cover but walls close off. iTHOR builds now
+use the alfworld layouts themselves (``grid_sources``, ``grid_drift``); this rebuild is the fallback. RoboTHOR
+apartments have interior walls the metadata does not hold: 95 % of the false cells border a true one, i.e. sit on
+the wall lines, and the rebuild joins rooms through walls; ``robothor_walls`` rebuilds the walls from known-free
+cells.
 """
 
 from __future__ import annotations

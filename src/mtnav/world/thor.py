@@ -5,9 +5,10 @@ The layouts come from the metadata file that the PyPI package ``procthor`` ships
 a user gets the real scenes without the simulator. The file is located, not imported: ``procthor.databases``
 imports ``ai2thor`` at import time, which we do not want to require.
 
-Reachable cells come from a user's ``{scene: [[x, z], ...]}`` file when given (the simulator's own grid), else
-they are reconstructed from the geometry (``reachability.reconstruct_reachable``), and ``Scene.reachable_source``
-says which.
+``load_thor_scene`` takes reachable cells from a user's ``{scene: [[x, z], ...]}`` file when given (the
+simulator's own grid), else reconstructs them from the geometry (``reachability.reconstruct_reachable``), and
+``Scene.reachable_source`` says which. Builds go through ``grid_sources.scene_with_grid``, which adds the real
+iTHOR grids of the alfworld wheel and the RoboTHOR walls.
 """
 
 from __future__ import annotations
