@@ -89,11 +89,20 @@ def test_no_wheel_and_no_network_falls_back_with_a_warning_and_one_folder_never_
     manifest = read_manifest(root)
     assert {r["source"] for r in manifest.grids.values()} == {"reconstructed"}
     assert "downloads are off" in manifest.build["grids"]["real_note"] and manifest.grid_policy["real"] is None
-    # The same folder with real grids now available: refused, not half real, half reconstructed.
+    # One more scene into the same folder, with real grids now available: refused, not half real, half rebuilt.
+    more = BuildOptions(scenes=[REAL, OTHER, "FloorPlan403"], episodes_per_scene=0, workers=1,
+                        alfworld=make_wheel({REAL: layout}))
     with pytest.warns(UserWarning, match=OTHER), pytest.raises(ValueError, match="never mixes grids"):
-        build_dataset(root, opts(alfworld=make_wheel({REAL: layout})))
+        build_dataset(root, more)
+    assert not (root / "FloorPlan403").exists()
     # --grids reconstructed is the same policy as the fallback: accepted (nothing to build).
     assert build_dataset(root, opts(grids="reconstructed")).built == []
+    # With every scene complete there is nothing to mix: the folder is used as it is, with a warning.
+    before = (root / "manifest.json").read_bytes()
+    with pytest.warns(UserWarning, match="used as it is"):
+        done = build_dataset(root, BuildOptions(scenes=[REAL], episodes_per_scene=0, workers=1,
+                                                alfworld=make_wheel({REAL: layout}, name="again.whl")))
+    assert done.built == [] and (root / "manifest.json").read_bytes() == before
 
 
 def test_a_grid_file_wins_over_the_wheel(tmp_path, make_wheel, layout):

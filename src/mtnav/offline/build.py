@@ -231,8 +231,12 @@ def _legacy_policy(old: Manifest) -> dict:
     return {"reachable": None if reach in (None, "reconstructed") else reach, "real": None, "free_cells": None}
 
 
-def _prepare_root(root: Path, opts: BuildOptions, names: list[str], plan: GridPlan | None) -> None:
-    """Create the root, its manifest and feature tables; refuse to mix seeds, sources, noise models or grids."""
+def _prepare_root(root: Path, opts: BuildOptions, names: list[str], plan: GridPlan | None,
+                  todo: list[str]) -> None:
+    """Create the root, its manifest and feature tables; refuse to mix seeds, sources, noise models or grids.
+
+    A folder whose grids were decided otherwise is refused when scenes are to be built into it; when every scene
+    is already complete it is left as it is, with a warning (nothing would be mixed)."""
     root.mkdir(parents=True, exist_ok=True)
     old = read_manifest(root)
     noise = opts.noise.to_dict()
@@ -246,6 +250,11 @@ def _prepare_root(root: Path, opts: BuildOptions, names: list[str], plan: GridPl
                                  "build into another --out folder")
         theirs = old.grid_policy if old.grid_policy is not None else (
             _legacy_policy(old) if opts.source == "thor" else None)
+        if policy is not None and theirs is not None and policy != theirs and not todo:
+            warnings.warn(f"{root}: its grids were decided by {json.dumps(theirs)}, not by this build's "
+                          f"{json.dumps(policy)}; every scene is complete, so the dataset is used as it is",
+                          stacklevel=3)
+            return
         if policy is not None and theirs is not None and policy != theirs:
             raise ValueError(f"{root}: this dataset's grids were decided by {json.dumps(theirs)}, this build's "
                              f"by {json.dumps(policy)}: one folder never mixes grids; build into another --out "
@@ -294,8 +303,8 @@ def build_dataset(root: str | Path, opts: BuildOptions | None = None, progress: 
 
         return build_live(root, opts, names, progress)
     plan = plan_for(opts, names)
-    _prepare_root(root, opts, names, plan)
     todo = [n for n in names if not _is_complete(root, n)]
+    _prepare_root(root, opts, names, plan, todo)
     skipped = [n for n in names if n not in todo]
     workers = max(1, min(opts.workers or os.cpu_count() or 1, 8, len(todo) or 1))
     states = 0
