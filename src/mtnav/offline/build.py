@@ -231,8 +231,8 @@ def _legacy_policy(old: Manifest) -> dict:
     return {"reachable": None if reach in (None, "reconstructed") else reach, "real": None, "free_cells": None}
 
 
-def _prepare_root(root: Path, opts: BuildOptions, names: list[str], plan: GridPlan | None,
-                  todo: list[str]) -> None:
+def _prepare_root(root: Path, opts: BuildOptions, names: list[str], plan: GridPlan | None = None,
+                  todo: list[str] | None = None) -> None:
     """Create the root, its manifest and feature tables; refuse to mix seeds, sources, noise models or grids.
 
     A folder whose grids were decided otherwise is refused when scenes are to be built into it; when every scene
@@ -250,7 +250,7 @@ def _prepare_root(root: Path, opts: BuildOptions, names: list[str], plan: GridPl
                                  "build into another --out folder")
         theirs = old.grid_policy if old.grid_policy is not None else (
             _legacy_policy(old) if opts.source == "thor" else None)
-        if policy is not None and theirs is not None and policy != theirs and not todo:
+        if policy is not None and theirs is not None and policy != theirs and todo == []:
             warnings.warn(f"{root}: its grids were decided by {json.dumps(theirs)}, not by this build's "
                           f"{json.dumps(policy)}; every scene is complete, so the dataset is used as it is",
                           stacklevel=3)
