@@ -56,6 +56,9 @@ def test_real_cells_for_the_scenes_of_the_wheel_and_a_named_fallback_for_the_oth
     # The scene holds exactly the fitted cells, and says where they came from.
     desc = OfflineDataset(tmp_path / "d").open_scene(REAL, with_features=False).scene_description()
     assert desc.reachable_source == "real:alfworld-9.9" and len(desc.reachable) == drift.cells
+    r = subprocess.run([sys.executable, "-m", "mtnav.cli.main", "data", "check", str(tmp_path / "d")],
+                       capture_output=True, text=True)
+    assert "grids: 1 real:alfworld-9.9, 1 reconstructed" in r.stdout and f"  reconstructed: {OTHER}\n" in r.stdout
     problems = check_dataset(tmp_path / "d")
     assert [p.severity for p in problems if p.key == f"grids/{OTHER}"] == ["warning"]
     assert not [p for p in problems if p.severity == "error"]

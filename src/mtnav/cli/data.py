@@ -96,7 +96,7 @@ def _build(args: argparse.Namespace) -> int:
 
 def _check(args: argparse.Namespace) -> int:
     from mtnav.offline.check import check_dataset
-    from mtnav.offline.grid_info import grid_sources, summarize_sources
+    from mtnav.offline.grid_info import grid_sources, minority_lines, summarize_sources
 
     problems = check_dataset(args.root)
     for p in problems[: args.max_problems]:
@@ -104,7 +104,10 @@ def _check(args: argparse.Namespace) -> int:
     if len(problems) > args.max_problems:
         print(f"... and {len(problems) - args.max_problems} more")
     if args.root.is_dir():
-        print(f"{args.root}: {summarize_sources(grid_sources(args.root))}")
+        records = grid_sources(args.root)
+        print(f"{args.root}: {summarize_sources(records)}")
+        for line in minority_lines(records):
+            print(line)
     errors = sum(p.severity == "error" for p in problems)
     if errors:
         print(f"{args.root}: {errors} error(s), {len(problems) - errors} warning(s)", file=sys.stderr)

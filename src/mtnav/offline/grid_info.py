@@ -72,6 +72,18 @@ def summarize_sources(records: dict[str, dict]) -> str:
     return text
 
 
+def minority_lines(records: dict[str, dict], limit: int = 10) -> list[str]:
+    """For datasets whose scenes have several grid sources: one line per source but the commonest, naming its
+    scenes (at most ``limit``)."""
+    counts = Counter(r["source"] for r in records.values())
+    lines = []
+    for src, _ in counts.most_common()[1:]:
+        names = [s for s, r in records.items() if r["source"] == src]
+        more = f" and {len(names) - limit} more" if len(names) > limit else ""
+        lines.append(f"  {src}: {', '.join(names[:limit])}{more}")
+    return lines
+
+
 def group_reasons(reasons: dict[str, str]) -> str:
     """``FloorPlan1, FloorPlan2, FloorPlan3 and 117 more: <why>; FloorPlan9: <why>`` (scenes grouped by reason)."""
     why: dict[str, list[str]] = {}
@@ -81,4 +93,4 @@ def group_reasons(reasons: dict[str, str]) -> str:
                      for reason, names in why.items())
 
 
-__all__ = ["DOWNLOADED", "scene_json_source", "grid_sources", "summarize_sources", "group_reasons"]
+__all__ = ["DOWNLOADED", "scene_json_source", "grid_sources", "summarize_sources", "minority_lines", "group_reasons"]
