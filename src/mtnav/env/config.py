@@ -5,10 +5,12 @@ from __future__ import annotations
 from dataclasses import asdict, dataclass, field, fields, replace
 from typing import Any
 
+from mtnav.constants import MOVE_AHEAD
 from mtnav.env.memory import MemoryConfig
 from mtnav.env.rewards import RewardConfig
 
 MODES = ("train", "eval")
+COLLISIONS = ("move_ahead", "any")
 
 
 @dataclass(frozen=True)
@@ -19,6 +21,16 @@ class TaskConfig:
     and NSNPL) at a state where its best detection's confidence exceeds it, as MT's own code starts that phase when
     its TOMG gets a node; a state from which the target is visible within 1.5 m counts as seen too, so every
     successful episode has seen its target.
+
+    ``collisions``: which failed actions are collisions with an obstacle, for CP and R_o. ``move_ahead`` (the
+    paper: "collisions with obstacles") counts a MoveAhead that is not an edge of the graph; ``any`` also counts a
+    LookUp at the top or a LookDown at the bottom horizon (about a sixth of a random agent's actions). Either way a
+    failed action leaves the state unchanged.
+
+    ``memory.history_capacity`` 0 (the default) sizes the exploration memory to the longest episode of the mode
+    plus its start (31 rows when training, 201 when evaluating), so every visited state is kept, as the paper's
+    exploration thinking does, and training pays for no rows it can never fill; :attr:`resolved_memory` is what
+    the envs build.
     """
 
     mode: str = "train"
@@ -26,12 +38,15 @@ class TaskConfig:
     max_steps_eval: int = 100
     max_steps_eval_living_room: int = 200
     seen_threshold: float = 0.4
+    collisions: str = "move_ahead"
     rewards: RewardConfig = field(default_factory=RewardConfig)
     memory: MemoryConfig = field(default_factory=MemoryConfig)
 
     def __post_init__(self) -> None:
         if self.mode not in MODES:
             raise ValueError(f"TaskConfig.mode must be one of {MODES}, got {self.mode!r}")
+        if self.collisions not in COLLISIONS:
+            raise ValueError(f"TaskConfig.collisions must be one of {COLLISIONS}, got {self.collisions!r}")
         for name in ("max_steps_train", "max_steps_eval", "max_steps_eval_living_room"):
             if int(getattr(self, name)) < 1:
                 raise ValueError(f"TaskConfig.{name} must be >= 1, got {getattr(self, name)}")
@@ -44,7 +59,21 @@ class TaskConfig:
 
     @property
     def longest_episode(self) -> int:
-        return max(self.max_steps_train, self.max_steps_eval, self.max_steps_eval_living_room)
+        """The most steps an episode of the current mode can take."""
+        if self.mode == "train":
+            return self.max_steps_train
+        return max(self.max_steps_eval, self.max_steps_eval_living_room)
+
+    @property
+    def resolved_memory(self) -> MemoryConfig:
+        """The memory config with ``history_capacity`` 0 replaced by the longest episode's steps plus the start."""
+        if self.memory.history_capacity:
+            return self.memory
+        return replace(self.memory, history_capacity=self.longest_episode + 1)
+
+    def obstacle_hits(self, action, failed):
+        """Which failed actions are collisions with an obstacle (scalars or arrays), per ``collisions``."""
+        return failed if self.collisions == "any" else failed & (action == MOVE_AHEAD)
 
     def with_mode(self, mode: str) -> "TaskConfig":
         return replace(self, mode=mode)

@@ -27,6 +27,7 @@ from mtnav.env.metrics import NEVER, EpisodeRecord, episode_metrics
 from mtnav.env.rewards import total_reward
 from mtnav.env.scenes import SceneProvider, TaskScene
 from mtnav.env.spaces import BOX_COLS, CONF_COL, OBJECTS_SHAPE, TARGET_COL, action_space, observation_space
+from mtnav.env.transition import transition
 
 RESET_OPTIONS = ("episode", "scene", "start", "target", "training_episode")
 _ONE = np.ones(1, np.float32)  # last_action_success values, copied into each observation
@@ -68,9 +69,9 @@ class ObjectNavEnv(gym.Env):
         self._next_episode = 0
         self._embeddings = embedding_table(embeddings) if embeddings is not None else None
         dim = None if self._embeddings is None else self._embeddings.shape[1]
-        self.observation_space = observation_space(self.config.memory, dim)
+        self.observation_space = observation_space(self.config.resolved_memory, dim)
         self.action_space = action_space()
-        self.memory = AgentMemory(1, self.config.memory)
+        self.memory = AgentMemory(1, self.config.resolved_memory)
         self.training_episodes = 0  # training episodes started: the clock of the R_MA schedule
         self._done = True
         self._scene: TaskScene | None = None
@@ -146,17 +147,11 @@ class ObjectNavEnv(gym.Env):
             raise RuntimeError("step() after the episode ended: call reset() first")
         a = action if type(action) is int and 0 <= action < NUM_ACTIONS else check_action(action)
         s = self._state
-        if a == DONE:
-            ns, collided, moved = s, False, False
-            success = bool(self._vis_col[s])
-        else:
-            ns = int(self._succ[s, a])
-            collided = ns < 0
-            moved = not collided
-            if collided:
-                ns = s
-            success = False
+        nxt, failed, done_ok = transition(self._succ, self._scene.class_visible, s, a, self._target)
+        ns, collided, success = int(nxt), bool(failed), bool(done_ok)
+        moved = a != DONE and not collided
         revisit = moved and ns in self._visited
+        hit = self.config.obstacle_hits(a, collided)
         self._visited.add(ns)
         obs, box, conf, pose = self._observe(ns, not collided)
         self.memory.observe_one(0, pose, box, conf, collided and a == MOVE_AHEAD)
@@ -167,8 +162,8 @@ class ObjectNavEnv(gym.Env):
         if not located and (detected or self._vis_col[ns]):
             self._first_seen = t
         dist = self._dist_row
-        reward = float(total_reward(self.config.rewards, self._meta, a, collided, success, revisit, detected,
-                                    located, int(dist[s]), int(dist[ns])))
+        reward = float(total_reward(self.config.rewards, self._meta, a, hit, success, revisit, detected,
+                                    bool(self._vis_col[ns]), located, int(dist[s]), int(dist[ns])))
         self._reward_sum += reward
         self._actions.append(a)
         self._states.append(ns)
@@ -179,7 +174,7 @@ class ObjectNavEnv(gym.Env):
         info = self._info(collided, success)
         if terminated or truncated:
             self._done = True
-            info["episode_metrics"] = episode_metrics(self.record(success))
+            info["episode_metrics"] = episode_metrics(self.record(success), self.config.collisions)
         return obs, reward, terminated, truncated, info
 
     # ---------------------------------------------------------------- pieces

@@ -21,12 +21,11 @@ import numpy as np
 import torch
 from torch import nn
 
-from mtnav.env.config import TaskConfig
 from mtnav.env.rewards import RewardConfig
 from mtnav.env.scenes import SceneProvider
 from mtnav.env.vector import VectorObjectNavEnv
 from mtnav.fileio import atomic_write_text
-from mtnav.train.config import TrainConfig
+from mtnav.train.config import TrainConfig, TrainConfigError
 
 TRAIN_METRICS = ("success", "spl", "reward", "ep_length")
 MA_METRICS = ("ssr", "nsnpl", "rep", "cp")
@@ -38,8 +37,9 @@ class TrainingError(RuntimeError):
 
 
 def pick_device(name: str) -> torch.device:
+    """The torch device of the training option ``device``; ``cuda`` without a GPU is a bad option, not a crash."""
     if name == "cuda" and not torch.cuda.is_available():
-        raise TrainingError("training option device=cuda, but torch sees no CUDA device")
+        raise TrainConfigError("training option device=cuda, but torch sees no CUDA device (use device=cpu or auto)")
     if name == "auto":
         return torch.device("cuda" if torch.cuda.is_available() else "cpu")
     return torch.device(name)
@@ -124,10 +124,38 @@ class EpisodeStats:
         return out
 
 
-class RunLogger:
-    """TensorBoard scalars, one JSON line per log in ``metrics/``, and the progress bar (rank 0 only)."""
+def trim_logs(metrics_dir: Path, step: int) -> int:
+    """Drop the lines of ``metrics/*.jsonl`` logged after ``step``, and any line a kill cut short.
 
-    def __init__(self, run_dir: Path | None, cfg: TrainConfig, start_step: int = 0, enabled: bool = True) -> None:
+    A resumed run continues from its checkpoint's step and logs the steps after it again; without this the logs
+    would hold those steps twice, with different values. Returns how many lines were dropped.
+    """
+    dropped = 0
+    for path in sorted(metrics_dir.glob("*.jsonl")):
+        lines = path.read_text().splitlines()
+        keep = []
+        for line in lines:
+            try:
+                rec = json.loads(line)
+            except json.JSONDecodeError:
+                continue
+            if isinstance(rec, dict) and isinstance(rec.get("step"), int) and rec["step"] <= step:
+                keep.append(line)
+        if len(keep) != len(lines):
+            dropped += len(lines) - len(keep)
+            atomic_write_text(path, "".join(f"{line}\n" for line in keep))
+    return dropped
+
+
+class RunLogger:
+    """TensorBoard scalars, one JSON line per log in ``metrics/``, and the progress bar (rank 0 only).
+
+    ``resume``: the run continues from a checkpoint at ``start_step``; what was logged after it is dropped (from
+    the JSONL logs here, from TensorBoard by its ``purge_step``), so every step is logged once.
+    """
+
+    def __init__(self, run_dir: Path | None, cfg: TrainConfig, start_step: int = 0, enabled: bool = True,
+                 resume: bool = False) -> None:
         self.enabled = enabled and run_dir is not None
         self.writer = None
         self.bar = None
@@ -137,7 +165,10 @@ class RunLogger:
 
         self.metrics_dir = run_dir / "metrics"
         self.metrics_dir.mkdir(parents=True, exist_ok=True)
-        self.writer = SummaryWriter(str(run_dir / "tb"), purge_step=start_step + 1 if start_step else None)
+        if resume:
+            trim_logs(self.metrics_dir, start_step)
+        purge = start_step + 1 if start_step or resume else None
+        self.writer = SummaryWriter(str(run_dir / "tb"), purge_step=purge)
         total = cfg.total_steps or None
         if cfg.progress:
             from tqdm import tqdm
@@ -171,14 +202,23 @@ class RunLogger:
 
 
 class Validator:
-    """Greedy evaluation of a copy of the policy on the first ``val_episodes`` of each room's **val** list."""
+    """Greedy evaluation of a copy of the policy on the first ``val_episodes`` of each room's **val** list.
+
+    A zero-shot model is validated, and so its best checkpoint chosen, on the episodes whose goal is a *seen*
+    class only: the unseen classes are touched by the final evaluation alone (``account["unseen_left_out"]``
+    counts the episodes left out).
+    """
 
     def __init__(self, dataset: Any, cfg: TrainConfig, seed: int = 0) -> None:
         from mtnav.evaluation.runner import load_eval_episodes
 
         provider = SceneProvider(dataset)
         specs, self.account = load_eval_episodes(dataset, provider, "val", cfg.val_episodes)
-        task = TaskConfig(mode="eval", rewards=RewardConfig(meta_ability_episodes=0))
+        model = cfg.model_config()
+        if model.zero_shot:
+            specs, self.account["unseen_left_out"] = seen_class_episodes(specs, model.zs_split)
+        self.specs = specs
+        task = cfg.task_config("eval", RewardConfig(meta_ability_episodes=0))
         self.env = VectorObjectNavEnv(provider, min(cfg.val_envs, len(specs)), config=task, episodes=specs)
         self.seed = seed
 
@@ -191,6 +231,18 @@ class Validator:
         agent = PolicyAgent(clone, self.env.num_envs, greedy=True, seed=self.seed)
         episodes = run_episodes(self.env, agent, self.seed)
         return aggregate(episodes)["summary"]
+
+
+def seen_class_episodes(specs: list, split: str) -> tuple[list, int]:
+    """The episodes whose goal is a seen class of the zero-shot ``split``, and how many were left out."""
+    from mtnav.constants import CLASS_INDEX
+    from mtnav.models.zeroshot import seen_classes
+
+    seen = {CLASS_INDEX[c] for c in seen_classes(split)}
+    kept = [s for s in specs if s.target in seen]
+    if not kept:
+        raise ValueError(f"no validation episode has a seen class of the zero-shot split {split} as its goal")
+    return kept, len(specs) - len(kept)
 
 
 def better(new: dict[str, Any], best: dict[str, Any] | None) -> bool:
