@@ -200,4 +200,4 @@ def test_cli_max_problems_must_not_be_negative(tmp_path, capsys):
     assert "--max-problems must be >= 0, got -1" in capsys.readouterr().err
     assert main(["data", "check", str(root), "--max-problems", "0"]) == 1  # FloorPlan4 has no folder
     out = capsys.readouterr()
-    assert out.out.splitlines() == ["... and 1 more"] and "1 error(s)" in out.err
+    assert out.out.splitlines()[0] == "... and 1 more" and "1 error(s)" in out.err  # then the grid sources
