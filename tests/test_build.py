@@ -53,7 +53,7 @@ def test_every_target_class_seen_somewhere_is_reachable_in_kitchen(test_dataset)
 
 def test_resume_skips_complete_scenes_and_rebuilds_an_interrupted_one(tmp_path):
     root = tmp_path / "d"
-    opts = BuildOptions(scenes=["FloorPlan402"], episodes_per_scene=0, workers=1)
+    opts = BuildOptions(scenes=["FloorPlan402"], episodes_per_scene=0, workers=1, grids="reconstructed")
     first = build_dataset(root, opts)
     assert first.built == ["FloorPlan402"]
     before = (root / "FloorPlan402" / "features.h5").read_bytes()
@@ -69,14 +69,16 @@ def test_resume_skips_complete_scenes_and_rebuilds_an_interrupted_one(tmp_path):
 
 def test_a_dataset_refuses_another_seed(tmp_path):
     root = tmp_path / "d"
-    build_dataset(root, BuildOptions(scenes=["FloorPlan402"], episodes_per_scene=0, workers=1))
+    build_dataset(root, BuildOptions(scenes=["FloorPlan402"], episodes_per_scene=0, workers=1, grids="reconstructed"))
     with pytest.raises(ValueError, match="seed"):
-        build_dataset(root, BuildOptions(scenes=["FloorPlan402"], seed=1, episodes_per_scene=0, workers=1))
+        build_dataset(root, BuildOptions(scenes=["FloorPlan402"], seed=1, episodes_per_scene=0, workers=1,
+                                                grids="reconstructed"))
 
 
 def test_dense_build_equals_compact_expansion(tmp_path):
     root = tmp_path / "dense"
-    build_dataset(root, BuildOptions(scenes=["FloorPlan402"], dense=True, episodes_per_scene=0, workers=1))
+    build_dataset(root, BuildOptions(scenes=["FloorPlan402"], dense=True, episodes_per_scene=0, workers=1,
+                                     grids="reconstructed"))
     assert (root / "FloorPlan402" / "resnet18_featuremap.hdf5").is_file()
     compact = OfflineDataset(root).open_scene("FloorPlan402")
     # Hide the compact store: the reader must then serve the dense files, with identical features.
@@ -141,9 +143,12 @@ def test_cli_grids_measures_reconstruction_against_real_grids(shared_thor, tmp_p
                        text=True)
     assert r.returncode == 0, r.stderr
     report = json.loads(r.stdout.strip().splitlines()[-1])
-    assert set(report) == {"kitchen", "bathroom"}
-    assert report["kitchen"]["n_truth"] == len(grids["FloorPlan1"])
-    assert report["kitchen"]["recall"] > 0.85 and report["bathroom"]["recall"] > 0.8
+    assert set(report) == {"reconstructed"}  # no wheel in the tests' cache and no downloads: the rebuild only
+    assert "no real grids" in r.stderr
+    rows = report["reconstructed"]
+    assert set(rows) == {"kitchen", "bathroom"}
+    assert rows["kitchen"]["n_truth"] == len(grids["FloorPlan1"])
+    assert rows["kitchen"]["recall"] > 0.85 and rows["bathroom"]["recall"] > 0.8
 
 
 def test_a_build_holds_an_exclusive_lock_on_its_folder(tmp_path, monkeypatch):
