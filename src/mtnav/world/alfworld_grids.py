@@ -22,6 +22,7 @@ from pathlib import Path
 
 import numpy as np
 
+from mtnav.errors import BadFileError, MissingFileError
 from mtnav.constants import ITHOR_SCENES
 from mtnav.world.reachable_file import reachable_cells
 
@@ -30,7 +31,7 @@ LAYOUT_SUFFIX = "-layout.npy"
 MAX_LAYOUT_BYTES = 4 * 2**20  # the largest real layout is 8 KB; anything near this is not one
 
 
-class RealGridError(ValueError):
+class RealGridError(BadFileError):
     """The given wheel or folder cannot be a source of real grids at all."""
 
 
@@ -64,10 +65,10 @@ def read_layout(data: bytes, where: str) -> np.ndarray:
     try:
         arr = np.load(io.BytesIO(data), allow_pickle=False)
     except (ValueError, OSError, EOFError) as e:  # a pickle (object array), a truncated or foreign file
-        raise ValueError(f"{where}: not a plain numeric .npy array ({e})") from None
+        raise BadFileError(f"{where}: not a plain numeric .npy array ({e})") from None
     if not isinstance(arr, np.ndarray) or arr.ndim != 2 or arr.shape[1] != 2 or arr.shape[0] == 0 \
             or not (np.issubdtype(arr.dtype, np.floating) or np.issubdtype(arr.dtype, np.integer)):
-        raise ValueError(f"{where}: want an (n, 2) numeric array of (x, z), n >= 1; got {arr.dtype} {arr.shape}")
+        raise BadFileError(f"{where}: want an (n, 2) numeric array of (x, z), n >= 1; got {arr.dtype} {arr.shape}")
     return reachable_cells(arr.astype(np.float64).tolist(), where)
 
 
@@ -95,7 +96,7 @@ def read_wheel(path: str | Path) -> RealGrids:
     try:
         raw = path.read_bytes()
     except FileNotFoundError:
-        raise FileNotFoundError(f"{path}: no such alfworld wheel") from None
+        raise MissingFileError(f"{path}: no such alfworld wheel") from None
     try:
         zf = zipfile.ZipFile(io.BytesIO(raw))
     except zipfile.BadZipFile:
@@ -141,7 +142,7 @@ def read_folder(path: str | Path) -> RealGrids:
     """The layouts of an unpacked wheel: ``path`` holds ``alfworld/gen/layouts/`` or is that folder."""
     path = Path(path)
     if not path.is_dir():
-        raise FileNotFoundError(f"{path}: no such alfworld layouts folder")
+        raise MissingFileError(f"{path}: no such alfworld layouts folder")
     folder = path / LAYOUTS_DIR if (path / LAYOUTS_DIR).is_dir() else path
     if not any(folder.glob(f"FloorPlan*{LAYOUT_SUFFIX}")):
         raise RealGridError(f"{path}: no {LAYOUTS_DIR}/FloorPlan{{N}}{LAYOUT_SUFFIX} files in this folder")
@@ -162,7 +163,7 @@ def read_real_grids(path: str | Path) -> RealGrids:
     """A wheel file or a folder, whichever ``path`` is."""
     path = Path(path)
     if not path.exists():
-        raise FileNotFoundError(f"{path}: no such alfworld wheel or layouts folder")
+        raise MissingFileError(f"{path}: no such alfworld wheel or layouts folder")
     return read_folder(path) if path.is_dir() else read_wheel(path)
 
 
@@ -172,7 +173,7 @@ def load_alfworld_reachable(layouts: str | Path) -> dict[str, list[list[float]]]
     grids = read_real_grids(layouts)
     bad = {s: p for s, p in grids.problems.items() if not p.startswith("not in ")}
     if bad:
-        raise ValueError(next(iter(bad.values())))
+        raise BadFileError(next(iter(bad.values())))
     return {s: c.tolist() for s, c in grids.cells.items()}
 
 

@@ -20,6 +20,7 @@ from pathlib import Path
 
 import numpy as np
 
+from mtnav.errors import DataError, OptionError
 from mtnav.constants import ITHOR_SCENES, ROBOTHOR_TRAIN, ROBOTHOR_VAL
 from mtnav.world.alfworld_grids import RealGridError, RealGrids, read_real_grids
 from mtnav.world.grid_drift import DEFAULT_DRIFT, DriftRules, fit_real_grid
@@ -71,7 +72,7 @@ class GridPlan:
 
     def __post_init__(self) -> None:
         if self.mode not in GRID_MODES:
-            raise ValueError(f"--grids: unknown mode {self.mode!r}; choose one of {', '.join(GRID_MODES)}")
+            raise OptionError(f"--grids: unknown mode {self.mode!r}; choose one of {', '.join(GRID_MODES)}")
 
     def policy(self) -> dict:
         """What decides the grids, as the manifest records it: a rebuild into the same folder must agree."""
@@ -139,7 +140,7 @@ def scene_with_grid(name: str, plan: GridPlan) -> tuple[Scene, dict]:
             scene.reachable, scene.reachable_source = cells, REAL_PREFIX + plan.real.label
             return scene, {"source": scene.reachable_source, **report.to_json()}
         if plan.mode == "real":
-            raise ValueError(f"scene {name}: no real grid ({why}); use --grids auto to fall back to the "
+            raise DataError(f"scene {name}: no real grid ({why}); use --grids auto to fall back to the "
                              "reconstruction, or give the grid with --reachable")
         scene = load_thor_scene(name)
         return scene, {"source": scene.reachable_source, "cells": len(scene.reachable), "fallback": why}
@@ -173,7 +174,7 @@ def read_grid_plan(mode: str = "auto", reachable: Path | None = None, alfworld: 
         plan.free_cells, plan.free_name = load_reachable_json(free_cells), Path(free_cells).name
     if mode == "reconstructed" or not need_real:
         if alfworld is not None and mode == "reconstructed":
-            raise ValueError("--alfworld: given with --grids reconstructed, which uses no real grids")
+            raise OptionError("--alfworld: given with --grids reconstructed, which uses no real grids")
         return plan
     if alfworld is not None:
         plan.real, plan.real_note = read_real_grids(alfworld), f"given {alfworld}"
@@ -188,7 +189,7 @@ def read_grid_plan(mode: str = "auto", reachable: Path | None = None, alfworld: 
         except RealGridError as e:
             plan.real_note = str(e)
     if plan.real is None and mode == "real":
-        raise ValueError(f"--grids real: no real grids ({plan.real_note}); give the wheel with --alfworld "
+        raise DataError(f"--grids real: no real grids ({plan.real_note}); give the wheel with --alfworld "
                            "(pip download --no-deps alfworld==0.4.2) or use --grids auto")
     return plan
 

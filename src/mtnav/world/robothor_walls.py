@@ -13,6 +13,7 @@ from dataclasses import replace
 
 import numpy as np
 
+from mtnav.errors import DataError
 from mtnav.constants import AGENT_RADIUS, GRID_SIZE
 from mtnav.world.grid_cells import cell_set, components_4, from_lattice
 from mtnav.world.reachability import free_cells
@@ -70,7 +71,7 @@ def scene_with_walls(scene: Scene, runs: list[WallRun], known: Mapping[str, np.n
     cand = cell_set(free_cells(out)) | own
     comps = components_4(from_lattice(np.array(sorted(cand)))) if cand else []
     if not comps:
-        raise ValueError(f"scene {scene.name}: no free cells with the rebuilt walls")
+        raise DataError(f"scene {scene.name}: no free cells with the rebuilt walls")
     best = max(comps, key=lambda c: (len(cell_set(c) & own), len(c)))
     out.reachable, out.reachable_source = best, WALLS_SOURCE_PREFIX + known_name
     return out
