@@ -147,3 +147,15 @@ def test_resume_takes_the_runs_own_data_and_options_may_follow_the_flags(tmp_pat
     with pytest.raises(SystemExit):  # a stray flag is still argparse's error
         main(["train", "quick", "--run-dir", str(run), "--resume", "--bogus"])
     assert "unrecognized arguments: --bogus" in capsys.readouterr().err
+
+
+def test_paper_and_quick_presets_share_the_studied_schedule():
+    from mtnav.train.config import LEARNING_SCHEDULE
+
+    for name in ("paper", "quick"):
+        cfg = train_config(name)
+        assert {k: getattr(cfg, k) for k in LEARNING_SCHEDULE} == LEARNING_SCHEDULE, name
+    assert LEARNING_SCHEDULE["lr"] == 7e-4 and LEARNING_SCHEDULE["num_envs"] == 32
+    assert train_config("paper").total_episodes == 3_000_000 and train_config("paper").model_config().size == "paper"
+    a3c = train_config("paper", ["trainer=a3c", "lr=1e-4", "adam_eps=1e-3", "amsgrad=true"])  # the paper's own
+    assert a3c.trainer == "a3c" and a3c.lr == 1e-4

@@ -6,7 +6,7 @@ each rate the bench prints the arithmetic bound: the FLOPs of one environment st
 (a 1024³ matmul in the preset's precision, on the trainer's threads), so ``fraction_of_bound`` says how much of
 the hardware the trainer uses.
 
-Targets (issue #5), ``paper`` preset on the machine's cores (the batched trainer with its 128 environments and
+Targets (issue #5), ``paper`` preset on the machine's cores (the batched trainer with its 32 environments and
 ``precision=auto``: bf16 matmuls where the CPU has AVX512-BF16/AMX or on a GPU; A3C in float32 as the paper ran it): the batched trainer >= 500 environment steps/s and
 >= 15x the A3C trainer (as many workers as cores) in the same run; the batched trainer's resident memory with the
 whole 120-scene dataset <= 4 GB. Both trainers run in memory (no run folder); throughput is counted after a

@@ -223,13 +223,22 @@ def split_overrides(items: Iterable[str]) -> tuple[dict[str, Any], dict[str, Any
 
 
 # ------------------------------------------------------------------------------------------------------ presets
-# `paper`: the seed's settings (3M episodes, R_MA in the first 0.2M, the paper-size MT model), batched A2C with
-# the family's loss and optimiser, 128 environments, bf16 matmuls where the hardware runs them fast. `quick`: the `small` model, tuned to learn on 2 CPU cores in <= 15 minutes.
+# The update schedule both presets share, chosen by the study in docs/results/protocol/ (same model, same env steps,
+# 2 seeds): with it the batched trainer learns about as much per environment step as the paper's A3C with the
+# field's settings (val SR 24 vs 25 % at 25-27k steps, 25 vs 21 % at 38-50k), while the batched trainer with the
+# field's settings at the old paper preset's batch (lr 1e-4, Adam eps 1e-3, amsgrad, GAE 1, clip 100, 128 envs)
+# collapsed in both seeds to an immediate Done (val SR 7.5 %, episode length 1) from 25k steps on.
+LEARNING_SCHEDULE: dict[str, Any] = dict(trainer="a2c", num_envs=32, rollout=20, lr=7e-4, adam_eps=1e-5, amsgrad=False,
+                                         gae_lambda=0.95, max_grad_norm=10.0)
+
+# `paper`: the seed's settings (3M episodes, R_MA in the first 0.2M, the paper-size MT model) on the batched trainer
+# with that schedule, bf16 matmuls where the hardware runs them fast; `trainer=a3c workers=18 lr=1e-4 adam_eps=1e-3
+# amsgrad=true gae_lambda=1 max_grad_norm=100` is the paper's own trainer. `quick`: the `small` model on the same
+# schedule, sized to learn on 2 CPU cores in <= 15 minutes.
 TRAIN_PRESETS: dict[str, dict[str, Any]] = {
-    "paper": dict(model="paper", trainer="a2c", num_envs=128, rollout=20, precision="auto",
-                  total_episodes=3_000_000, val_interval=2_000_000, val_episodes=250, ckpt_interval=1_000_000),
-    "quick": dict(model="small", trainer="a2c", num_envs=32, rollout=20, lr=7e-4, adam_eps=1e-5, amsgrad=False,
-                  gae_lambda=0.95, max_grad_norm=10.0, total_steps=500_000, val_interval=100_000,
+    "paper": dict(model="paper", **LEARNING_SCHEDULE, precision="auto", total_episodes=3_000_000,
+                  val_interval=2_000_000, val_episodes=250, ckpt_interval=1_000_000),
+    "quick": dict(model="small", **LEARNING_SCHEDULE, total_steps=500_000, val_interval=100_000,
                   val_episodes=25, ckpt_interval=50_000,
                   model_overrides={"rma_episodes": 2_000, "dropout": 0.0}),
 }
