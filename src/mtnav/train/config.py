@@ -225,7 +225,7 @@ def split_overrides(items: Iterable[str]) -> tuple[dict[str, Any], dict[str, Any
 # ------------------------------------------------------------------------------------------------------ presets
 # The update schedule both presets share, chosen by the study in docs/results/protocol/ (same model, same env steps,
 # 2 seeds): with it the batched trainer learns about as much per environment step as the paper's A3C with the
-# field's settings (val SR 24 vs 25 % at 25-27k steps, 25 vs 21 % at 38-50k), while the batched trainer with the
+# field's settings (mean val SR 18.8 vs A3C's 24.2 % at 25-27k steps, 25.0 vs 23.8 % at 50k), while the batched trainer with the
 # field's settings at the old paper preset's batch (lr 1e-4, Adam eps 1e-3, amsgrad, GAE 1, clip 100, 128 envs)
 # collapsed in both seeds to an immediate Done (val SR 7.5 %, episode length 1) from 25k steps on.
 LEARNING_SCHEDULE: dict[str, Any] = dict(trainer="a2c", num_envs=32, rollout=20, lr=7e-4, adam_eps=1e-5, amsgrad=False,
