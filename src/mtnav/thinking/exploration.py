@@ -51,7 +51,7 @@ class NodeMeanEncoder(ThinkingEncoder):
 
     def features(self, nodes: torch.Tensor, pose: torch.Tensor) -> torch.Tensor:  # pragma: no cover - abstract
         """``g``: ``(B, N, width)`` memory rows -> ``(B, N, fields)`` egocentric features."""
-        raise NotImplementedError
+        raise TypeError(f"{type(self).__name__} must implement features(nodes, pose)")
 
     def forward(self, obs: dict[str, torch.Tensor]) -> torch.Tensor:
         nodes = obs[self.memory]
