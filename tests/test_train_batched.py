@@ -126,7 +126,7 @@ def test_precision_option_is_checked(test_dataset):
         _cfg(test_dataset, "precision=fp8")
     with pytest.raises(TrainConfigError, match="precision=bf16' is for the batched trainers"):
         _cfg(test_dataset, "trainer=a3c", "precision=bf16")
-    assert train_config("paper").precision == "auto" and train_config("paper").num_envs == 128
+    assert train_config("paper").precision == "auto" and train_config("paper").num_envs == 32
 
 
 def _steps(path):
