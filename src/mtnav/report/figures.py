@@ -3,7 +3,6 @@ the Figure-6 trajectory of one recorded episode with the phase summary over all 
 
 from __future__ import annotations
 
-import json
 from pathlib import Path
 from typing import Any
 

@@ -50,6 +50,13 @@ class RealGrids:
         """A short name for grid sources: ``alfworld-0.4.2`` (or the folder's name)."""
         return f"alfworld-{self.version}" if self.version else self.origin
 
+    def add(self, scene: str, data: bytes, where: str) -> None:
+        """Read one layout's bytes into ``cells``; a bad one becomes the scene's ``problems`` entry instead."""
+        try:
+            self.cells[scene] = read_layout(data, where)
+        except ValueError as e:
+            self.problems[scene] = str(e)
+
     def describe(self) -> dict:
         return {"origin": self.origin, "sha256": self.sha256, "version": self.version, "scenes": len(self.cells),
                 "problems": dict(sorted(self.problems.items()))}
@@ -131,10 +138,7 @@ def read_wheel(path: str | Path) -> RealGrids:
             if record.get(member) != _digest(data):
                 grids.problems[scene] = f"{where}: damaged (its sha256 is not the one in RECORD)"
                 continue
-            try:
-                grids.cells[scene] = read_layout(data, where)
-            except ValueError as e:
-                grids.problems[scene] = str(e)
+            grids.add(scene, data, where)
     return grids
 
 
@@ -152,10 +156,7 @@ def read_folder(path: str | Path) -> RealGrids:
         if not file.is_file():
             grids.problems[scene] = f"not in {path}"
             continue
-        try:
-            grids.cells[scene] = read_layout(file.read_bytes(), str(file))
-        except ValueError as e:
-            grids.problems[scene] = str(e)
+        grids.add(scene, file.read_bytes(), str(file))
     return grids
 
 
