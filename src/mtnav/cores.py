@@ -70,10 +70,10 @@ class ThreadGovernor:
 
     def __init__(self, set_threads: Callable[[int], None], max_threads: int, interval_s: float = 10.0,
                  read: Callable[[], tuple[int, int] | None] = cpu_ticks,
-                 clock: Callable[[], float] = time.monotonic) -> None:
+                 clock: Callable[[], float] = time.monotonic, start: int | None = None) -> None:
         self.set_threads, self.max_threads, self.interval_s = set_threads, max(1, max_threads), interval_s
         self.read, self.clock = read, clock
-        self.threads = self.max_threads
+        self.threads = min(self.max_threads, start or self.max_threads)  # what the caller set to begin with
         self._last, self._t = read(), clock()
 
     def tick(self) -> int:

@@ -28,6 +28,8 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--quick", action="store_true", help="a shorter run, for smoke tests")
     p.add_argument("--preset", default=None, choices=("quick", "paper"),
                    help="train only: the training preset both trainers run (default paper)")
+    p.add_argument("--hog", action="store_true",
+                   help="train only: also measure the batched trainer beside a deliberate CPU hog (a busy machine)")
     p.add_argument("options", nargs="*", metavar="key=value",
                    help="train only: training options for the batched trainer, e.g. precision=fp32 num_envs=64")
     p.set_defaults(func=run)
@@ -41,8 +43,8 @@ def _resolve(name: str) -> Callable[[argparse.Namespace], dict]:
 def run(args: argparse.Namespace) -> int:
     if args.options and args.name != "train":
         raise OptionError(f"only `mtnav bench train` takes key=value options, got {' '.join(args.options)}")
-    if args.preset and args.name != "train":
-        raise OptionError("only `mtnav bench train` takes --preset")
+    if (args.preset or args.hog) and args.name != "train":
+        raise OptionError("only `mtnav bench train` takes --preset and --hog")
     figures = _resolve(args.name)(args)
     print(json.dumps(figures, sort_keys=True))
     return 0

@@ -28,7 +28,11 @@ class MultipleThinkingCollaboration(nn.Module):
     def gates(self, outputs: Sequence[torch.Tensor]) -> list[torch.Tensor]:
         """σ(W_XT Z + b_XT) for each thinking, ``(B, C_x)``."""
         holistic = torch.relu(self.squeeze(torch.cat([o.mean((2, 3)) for o in outputs], dim=1)))  # Z
-        return list(torch.sigmoid(self.excite(holistic)).split(self.channels, dim=1))
+        gates = torch.sigmoid(self.excite(holistic))
+        # slices, not Tensor.split: torch 2.13's Inductor (CPU) back-propagates split-then-broadcast wrongly here
+        # (tests/test_train_compiled.py compares the compiled gradient with the eager one)
+        starts = [sum(self.channels[:i]) for i in range(len(self.channels))]
+        return [gates[:, a:a + c] for a, c in zip(starts, self.channels)]
 
     def forward(self, outputs: Sequence[torch.Tensor]) -> list[torch.Tensor]:
         return [o * g[:, :, None, None] for o, g in zip(outputs, self.gates(outputs))]

@@ -2,16 +2,19 @@
 
 Each update: ``rollout`` steps of ``num_envs`` environments (actions sampled, dropout on, as the family acts while
 training), GAE over the rollout, and one Adam step on the family's loss (A2C) or ``ppo_epochs`` epochs of
-``ppo_minibatches`` minibatches of whole environments (PPO). A2C in one process keeps the rollout's autograd graph
-and back-propagates through it (truncated BPTT over the rollout, as A3C); PPO and distributed A2C run the rollout
-under ``no_grad`` and replay it through the policy from its first LSTM state with the episode-start masks. With a
-kept graph the LSTM's first-layer input projection is differentiated once over the whole rollout
-(:class:`~mtnav.models.recurrent.InputTape`): the same gradient, batched, so no replay and no new dropout masks. Everything is seeded, so on CPU a run is a function
-of its config, and a resumed run — which restores RNGs, env state and LSTM state — equals the uninterrupted one.
+``ppo_minibatches`` minibatches of whole environments (PPO). A2C keeps the rollout's autograd graph and
+back-propagates through it (truncated BPTT over the rollout, as A3C); PPO runs the rollout under ``no_grad`` and
+replays it through the policy from its first LSTM state with the episode-start masks. With a kept, eager graph the
+LSTM's first-layer input projection is differentiated once over the whole rollout
+(:class:`~mtnav.models.recurrent.InputTape`): the same gradient, batched. The policy step itself comes from
+:mod:`mtnav.train.compiled` (eager, or ``torch.compile``-d for long runs). Everything is seeded, so on CPU a run is a
+function of its config, and a resumed run — which restores RNGs, env state and LSTM state — equals the
+uninterrupted one.
 
-Distributed (``torchrun``): every rank runs its own environments on its own share of the training scenes, the
-policy is wrapped in ``DistributedDataParallel`` (gradients all-reduced, so replicas stay identical), counters are
-summed over ranks, and rank 0 alone validates, logs and writes checkpoints.
+Distributed (``torchrun``): every rank runs its own environments on its own share of the training scenes and
+starts from rank 0's weights; A2C all-reduces the mean of the ranks' gradients after each backward (PPO through
+``DistributedDataParallel``), so replicas stay identical; counters are summed over ranks, and rank 0 alone
+validates, logs and writes checkpoints.
 """
 
 from __future__ import annotations
@@ -26,9 +29,11 @@ import torch
 import torch.distributed as dist
 from torch import nn
 
+from mtnav.cores import ThreadGovernor, free_cores
 from mtnav.models.recurrent import InputTape
 from mtnav.models.policy import build_policy
 from mtnav.train.bookkeeping import RunBook
+from mtnav.train.compiled import PolicyStep, wants_compile
 from mtnav.train.common import TrainingError, default_threads, pick_device, use_bf16
 from mtnav.train.config import TrainConfig
 from mtnav.train.envs import make_train_env, observation_tensors, open_dataset, train_scenes
@@ -52,7 +57,16 @@ class BatchedTrainer:
         # optimizer, losses and the LSTM cell state in float32
         self.bf16 = use_bf16(cfg.precision, self.device)
         self.autocast = lambda: torch.autocast(self.device.type, dtype=torch.bfloat16, enabled=self.bf16)
-        torch.set_num_threads(cfg.threads or default_threads(self.world))
+        # threads: the option, or the cores other processes leave free, re-decided every few seconds (a second busy
+        # process then costs about its share of the cores instead of stalling every parallel region)
+        cores = default_threads(self.world)
+        self.governor: ThreadGovernor | None = None
+        if cfg.threads:
+            torch.set_num_threads(cfg.threads)
+        else:
+            start = free_cores(cores=cores)
+            torch.set_num_threads(start)
+            self.governor = ThreadGovernor(torch.set_num_threads, cores, start=start)
         torch.manual_seed(cfg.seed + self.rank)
         np.random.seed(cfg.seed + self.rank)
         self.model_cfg = cfg.model_config()
@@ -62,13 +76,21 @@ class BatchedTrainer:
         self.env = make_train_env(self.dataset, cfg, self.model_cfg, cfg.num_envs, self.scenes)
         self.policy = build_policy(self.model_cfg).to(self.device)
         self.policy.train()
+        # A2C keeps its rollout's graph, distributed or not (each rank all-reduces its gradients by hand after the
+        # backward, see _step); PPO replays its rollout through DistributedDataParallel.
+        self.keep_graph = cfg.trainer == "a2c"
         self.net: nn.Module = self.policy
-        if self.distributed:
+        if self.distributed and not self.keep_graph:
             ids = [self.device.index] if self.device.type == "cuda" else None
             self.net = nn.parallel.DistributedDataParallel(self.policy, device_ids=ids)
+        elif self.distributed:  # every rank starts from rank 0's weights, as DDP would broadcast them
+            with torch.no_grad():
+                for tensor in [*self.policy.parameters(), *self.policy.buffers()]:
+                    dist.broadcast(tensor, src=0)
         self.optimizer = torch.optim.Adam(self.policy.parameters(), lr=cfg.lr, eps=cfg.adam_eps, amsgrad=cfg.amsgrad)
         self.keys = list(self.policy.required_inputs)
-        self.keep_graph = cfg.trainer == "a2c" and not self.distributed
+        # the rollout's policy step, eager or compiled (a compiled step differentiates its graph whole: no tape)
+        self.step = PolicyStep(self.policy, wants_compile(cfg.compile, cfg.total_steps, self.device))
         self._graph = None
         self._tape: InputTape | None = None
         space = self.env.single_observation_space
@@ -119,7 +141,8 @@ class BatchedTrainer:
         self._graph: tuple[list, list] | None = ([], []) if self.keep_graph else None
         ended = 0
         lstm = getattr(self.policy, "lstm", None)
-        self._tape = InputTape(lstm.cells[0]) if self.keep_graph and lstm is not None else None
+        taped = self.keep_graph and lstm is not None and not self.step.compiled
+        self._tape = InputTape(lstm.cells[0]) if taped else None
         if lstm is not None:
             lstm.tape = self._tape
         try:
@@ -127,7 +150,7 @@ class BatchedTrainer:
             with torch.set_grad_enabled(self.keep_graph), self.autocast():
                 for _ in range(self.cfg.rollout):
                     obs = observation_tensors(self.obs, self.model_cfg, self.device, self.keys)
-                    logits, value, self.hidden, _ = self.policy(obs, self.hidden, self.mask)
+                    logits, value, self.hidden = self.step(obs, self.hidden, self.mask)
                     logits, value = logits.float(), value.float()
                     logits_d = logits.detach()
                     action = torch.multinomial(torch.softmax(logits_d, -1), 1).squeeze(-1)
@@ -148,7 +171,7 @@ class BatchedTrainer:
         with torch.no_grad():
             obs = observation_tensors(self.obs, self.model_cfg, self.device, self.keys)
             with self.autocast():
-                _, last_value, _, _ = self.policy(obs, self.hidden, self.mask)
+                _, last_value, _ = self.step(obs, self.hidden, self.mask)
             last_value = last_value.float()
         st.compute_returns(last_value, self.cfg.gamma, self.cfg.gae_lambda)
         self._local_started = env.training_episodes - clock
@@ -160,11 +183,29 @@ class BatchedTrainer:
         parts.total.backward()
         if tape is not None:
             tape.backward()  # the first layer's input projection, batched over the rollout
+        if self.distributed and self.net is self.policy:
+            self._average_gradients()
         norm = nn.utils.clip_grad_norm_(self.policy.parameters(), self.cfg.max_grad_norm)
         if not torch.isfinite(norm):
             raise TrainingError(self._nan_message(f"gradient norm {float(norm)}"))
         self.optimizer.step()
         return float(norm)
+
+    def _average_gradients(self) -> None:
+        """The mean of the ranks' gradients, in one all-reduce of one flat buffer (what DDP does, for a kept graph:
+        each rank's loss is the mean over its equal share of the environments, so this is the whole batch's)."""
+        params = [p for p in self.policy.parameters() if p.requires_grad]
+        for p in params:
+            if p.grad is None:
+                p.grad = torch.zeros_like(p)
+        flat = torch.cat([p.grad.reshape(-1) for p in params])
+        dist.all_reduce(flat)
+        flat /= self.world
+        offset = 0
+        for p in params:
+            n = p.numel()
+            p.grad.copy_(flat[offset:offset + n].view_as(p))
+            offset += n
 
     def _nan_message(self, what: str) -> str:
         last = self.book.last_ckpt
@@ -228,6 +269,8 @@ class BatchedTrainer:
                 self.episodes += self._sum(ended)
                 losses = self.update()
                 self.updates += 1
+                if self.governor is not None:
+                    self.governor.tick()
                 prev, self.steps = self.steps, self.steps + per_update
                 if self.is_main and self.updates % cfg.log_interval == 0:
                     self._log(losses, (self.steps - steps0) / max(time.perf_counter() - t0, 1e-9))

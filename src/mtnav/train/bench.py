@@ -23,6 +23,8 @@ import time
 from pathlib import Path
 from typing import Any
 
+import torch
+
 from mtnav.errors import OptionError
 from mtnav.train.common import default_threads
 
@@ -74,21 +76,64 @@ def bench_batched(data: str, seconds: float, overrides: list[str], preset: str =
     cfg = train_config(preset, [f"data={data}", "total_steps=1000000000", "progress=false", *overrides])
     trainer = BatchedTrainer(cfg)
     validator = Validator(trainer.dataset, cfg)  # a training process also holds the val scenes
-    trainer.collect()
-    trainer.update()  # warm-up
-    steps, t0 = 0, time.perf_counter()
-    while time.perf_counter() - t0 < seconds:
-        trainer.collect()
-        trainer.update()
-        steps += cfg.rollout * cfg.num_envs
-    rate = steps / (time.perf_counter() - t0)
+    rate = _steady_rate(trainer, seconds)
     _, flops = step_flops(trainer.model_cfg)
     peak = matmul_rate(trainer.bf16)
     return {"batched_steps_per_s": round(rate, 1), "num_envs": cfg.num_envs, "rollout": cfg.rollout,
+            "compiled": trainer.step.compiled, "threads_used": torch.get_num_threads(),
             "flops_per_step": round(flops), "matmul_gflops": round(peak / 1e9, 1),
             "bound_steps_per_s": round(peak / flops, 1), "fraction_of_bound": round(rate * flops / peak, 4),
             "precision": "bf16" if trainer.bf16 else "fp32",
             "scenes_loaded": len(trainer.env.bank.names) + len(validator.env.bank.names), "threads": cfg.threads or default_threads()}
+
+
+def _steady_rate(trainer: Any, seconds: float) -> float:
+    """Env steps/s of whole updates after a warm-up update (which compiles, where the step is compiled)."""
+    per_update = trainer.cfg.rollout * trainer.cfg.num_envs
+    trainer.collect()
+    trainer.update()
+    steps, t0 = 0, time.perf_counter()
+    while time.perf_counter() - t0 < seconds:
+        trainer.collect()
+        trainer.update()
+        if trainer.governor is not None:
+            trainer.governor.tick()
+        steps += per_update
+    return steps / (time.perf_counter() - t0)
+
+
+def _spin(seconds: float) -> None:  # the hog: one un-niced busy Python process
+    end = time.monotonic() + seconds
+    while time.monotonic() < end:
+        pass
+
+
+def bench_hog(data: str, seconds: float, overrides: list[str], preset: str) -> dict[str, Any]:
+    """The batched trainer beside one busy process: threads chosen by the trainer, and fixed at all cores.
+
+    A busy process on a 2-core machine takes half of it; the trainer should lose about that share, not stall.
+    """
+    import multiprocessing as mp
+
+    from mtnav.train.batched import BatchedTrainer
+    from mtnav.train.config import train_config
+
+    out: dict[str, Any] = {}
+    ctx = mp.get_context("spawn")
+    for label, extra in (("hog_steps_per_s", []), ("hog_fixed_threads_steps_per_s", [f"threads={default_threads()}"])):
+        hog = ctx.Process(target=_spin, args=(seconds * 4 + 120,), daemon=True)
+        hog.start()
+        try:
+            time.sleep(1.0)  # the hog is busy before the trainer looks at the cores
+            cfg = train_config(preset, [f"data={data}", "total_steps=1000000000", "progress=false", *overrides, *extra])
+            trainer = BatchedTrainer(cfg)
+            out[label] = round(_steady_rate(trainer, seconds), 1)
+            if label == "hog_steps_per_s":
+                out["hog_threads_used"] = torch.get_num_threads()
+        finally:
+            hog.terminate()
+            hog.join()
+    return out
 
 
 def bench_a3c(data: str, seconds: float, preset: str = "paper") -> dict[str, Any]:
@@ -104,11 +149,15 @@ def bench_a3c(data: str, seconds: float, preset: str = "paper") -> dict[str, Any
 
 
 def bench_train(data: str | Path, seconds: float = 30.0, overrides: list[str] | None = None,
-                preset: str = "paper") -> dict[str, Any]:
+                preset: str = "paper", hog: bool = False) -> dict[str, Any]:
     """Both trainers on ``data``; ``overrides`` (key=value) change the batched trainer's config only."""
     overrides = list(overrides or [])
     b = bench_batched(str(data), seconds, overrides, preset)
     rss = _peak_rss_mb()
+    if hog:
+        b.update(bench_hog(str(data), seconds, overrides, preset))
+        b["hog_slowdown"] = round(b["batched_steps_per_s"] / max(b["hog_steps_per_s"], 1e-9), 2)
+        b["hog_fixed_threads_slowdown"] = round(b["batched_steps_per_s"] / max(b["hog_fixed_threads_steps_per_s"], 1e-9), 2)
     a = bench_a3c(str(data), seconds, preset)
     out = {**b, **a, "ratio": round(b["batched_steps_per_s"] / max(a["a3c_steps_per_s"], 1e-9), 1),
            "rss_mb": round(rss), "cores": default_threads(), "cpu_count": os.cpu_count(), "preset": preset,
@@ -128,6 +177,12 @@ def bench_train(data: str | Path, seconds: float = 30.0, overrides: list[str] | 
           f"bound; {a['a3c_workers']} workers, fp32 as the paper's)")
     print(f"  ratio        {out['ratio']:8.1f}x            (target >= {TARGETS['ratio']:.0f}x)")
     print(f"  batched trainer peak resident memory {rss:,.0f} MB (target <= {TARGETS['rss_mb']:,.0f})")
+    print(f"  batched step: {'compiled' if b['compiled'] else 'eager'}, {b['threads_used']} torch thread(s)")
+    if hog:
+        print(f"  beside a CPU hog: {b['hog_steps_per_s']:8.1f} env steps/s with the trainer's own thread choice "
+              f"({b['hog_threads_used']}; {b['hog_slowdown']:.2f}x slower than idle), "
+              f"{b['hog_fixed_threads_steps_per_s']:.1f} with threads={out['cores']} fixed "
+              f"({b['hog_fixed_threads_slowdown']:.2f}x slower)")
     return out
 
 
@@ -139,11 +194,12 @@ def bench_train_cli(args: argparse.Namespace) -> dict[str, Any]:
     data = getattr(args, "data", None)
     options = list(getattr(args, "options", None) or [])
     preset = getattr(args, "preset", None) or "paper"
+    hog = bool(getattr(args, "hog", False))
     if preset not in ("quick", "paper"):
         raise OptionError(f"--preset must be quick or paper, got {preset!r}")
     if data is not None and Path(data).is_dir():
-        return bench_train(data, seconds, options, preset)
+        return bench_train(data, seconds, options, preset, hog)
     from mtnav.testing.datasets import build_test_dataset
 
     with tempfile.TemporaryDirectory(prefix="mtnav-bench-") as tmp:
-        return bench_train(build_test_dataset(Path(tmp) / "ds"), seconds, options, preset)
+        return bench_train(build_test_dataset(Path(tmp) / "ds"), seconds, options, preset, hog)

@@ -30,6 +30,7 @@ if TYPE_CHECKING:  # imported where a task is built: the CLI reads this module w
 TRAINERS: tuple[str, ...] = ("a2c", "ppo", "a3c")
 DEVICES: tuple[str, ...] = ("auto", "cpu", "cuda")
 PRECISIONS: tuple[str, ...] = ("fp32", "bf16", "auto")
+COMPILE_MODES: tuple[str, ...] = ("off", "on", "auto")  # mtnav.train.compiled (kept torch-free here)
 DEFAULT_DATA = "data/ithor"
 
 
@@ -85,6 +86,7 @@ class TrainConfig:
     device: str = "auto"  # auto: cuda when there is one, else cpu
     threads: int = 0  # torch threads per process; 0 = all cores (batched) / 1 (each A3C worker)
     precision: str = "fp32"  # batched: fp32 | bf16 autocast (bf16 matmuls, fp32 weights) | auto (bf16 where fast)
+    compile: str = "auto"  # batched: torch.compile the policy step: off | on | auto (runs >= 200k steps)
 
     def __post_init__(self) -> None:
         self.validate()
@@ -99,6 +101,9 @@ class TrainConfig:
         if self.precision == "bf16" and self.trainer == "a3c":  # auto means fp32 there
             raise TrainConfigError("training option 'precision=bf16' is for the batched trainers (a2c, ppo); the "
                                    "A3C trainer runs in float32, as the paper's")
+        if self.compile not in COMPILE_MODES:
+            raise TrainConfigError(f"training option 'compile' is {self.compile!r}; choose one of "
+                                   f"{', '.join(COMPILE_MODES)}")
         if self.device not in DEVICES:
             raise TrainConfigError(f"training option 'device' is {self.device!r}; choose one of {', '.join(DEVICES)}")
         if self.trainer == "a3c" and self.device == "cuda":

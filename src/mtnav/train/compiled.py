@@ -1,0 +1,76 @@
+"""The one seam for the batched trainer's speed tricks: the policy step it calls, eager or compiled.
+
+Why: on a CPU the ``small`` model's step is about a thousand small kernels, and their dispatch — not arithmetic —
+is most of a training update (profiled in issue #12: ~9 ms a step at 32 environments against ~1 ms of FLOPs).
+``torch.compile`` (Inductor's C++ backend) fuses them into a few dozen, forward and backward alike, and the kept
+rollout graph stays as it is. The trainer calls ``step(obs, hidden, mask) -> (logits, value, hidden)`` and does
+not know which one it got.
+
+``compile`` (training option): ``off``; ``on``; ``auto`` — on for runs long enough to pay the compile back
+(:data:`AUTO_MIN_STEPS`; the first compile here takes about 50 s, later ones about 5 s from Inductor's cache). Dropout
+draws through eager's random stream (``fallback_random``), so a compiled run is seeded like an eager one. If the
+compile fails (no C++ compiler, an unsupported op), the step logs why and runs eager: slower, never wrong.
+"""
+
+from __future__ import annotations
+
+import logging
+from collections.abc import Callable
+from typing import Any
+
+import torch
+from torch import nn
+
+from mtnav.models.recurrent import State
+
+log = logging.getLogger(__name__)
+
+AUTO_MIN_STEPS = 200_000  # auto compiles a run of at least this many env steps (or any episode-capped run)
+
+Step = Callable[[dict[str, torch.Tensor], State, torch.Tensor], tuple[torch.Tensor, torch.Tensor, State]]
+
+
+def wants_compile(mode: str, total_steps: int, device: torch.device) -> bool:
+    """Whether the ``compile`` option asks for a compiled step on ``device`` for a run of ``total_steps``."""
+    if mode == "on":
+        return True
+    if mode == "off":
+        return False
+    long_run = total_steps == 0 or total_steps >= AUTO_MIN_STEPS  # 0: capped by episodes, i.e. the long presets
+    return long_run and device.type in ("cpu", "cuda")
+
+
+class PolicyStep:
+    """``step(obs, hidden, mask) -> (logits, value, hidden)`` of ``policy``; compiled when ``compiled`` is true.
+
+    ``compiled`` reports what runs after the first call (false once a compile has failed).
+    """
+
+    def __init__(self, policy: nn.Module, compiled: bool) -> None:
+        self.policy = policy
+        self.compiled = compiled
+        self._fn: Any = self._eager
+        if compiled:
+            import torch._inductor.config as inductor
+
+            inductor.fallback_random = True  # dropout masks from torch's own generator, as eager draws them
+            self._fn = torch.compile(self._eager, dynamic=False, fullgraph=True)
+
+    def _eager(self, obs: dict[str, torch.Tensor], hidden: State, mask: torch.Tensor
+               ) -> tuple[torch.Tensor, torch.Tensor, State]:
+        logits, value, hidden, _ = self.policy(obs, hidden, mask)
+        return logits, value, hidden
+
+    def __call__(self, obs: dict[str, torch.Tensor], hidden: State, mask: torch.Tensor
+                 ) -> tuple[torch.Tensor, torch.Tensor, State]:
+        if self._fn is self._eager:
+            return self._eager(obs, hidden, mask)
+        try:
+            return self._fn(obs, hidden, mask)
+        except (KeyError, ValueError):
+            raise  # the model's own input errors, not the compiler's
+        except Exception as e:  # noqa: BLE001 - any compiler failure: fall back, say why
+            log.warning("torch.compile of the policy step failed (%s: %s); training eager", type(e).__name__,
+                        str(e).splitlines()[0] if str(e) else "")
+            self._fn, self.compiled = self._eager, False
+            return self._eager(obs, hidden, mask)

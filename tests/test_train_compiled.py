@@ -1,0 +1,60 @@
+"""The compiled policy step (``compile=on``) trains the same gradients as the eager one, and falls back when it fails."""
+
+from __future__ import annotations
+
+import torch
+
+from mtnav.train.batched import BatchedTrainer
+from mtnav.train.compiled import AUTO_MIN_STEPS, PolicyStep, wants_compile
+from mtnav.train.config import train_config
+
+TINY = ["num_envs=8", "rollout=10", "val_episodes=2", "val_envs=4", "progress=false", "threads=1",
+        "lstm_hidden=32", "fusion_channels=4", "total_steps=80", "dropout=0"]
+
+
+def _one_update(data, compile_mode: str) -> tuple[BatchedTrainer, torch.Tensor, dict]:
+    torch._dynamo.reset()
+    t = BatchedTrainer(train_config("quick", [f"data={data}", *TINY, f"compile={compile_mode}"]))
+    t.collect()
+    losses = t.update()
+    return t, torch.cat([p.grad.flatten() for p in t.policy.parameters()]), losses
+
+
+def test_compiled_step_gives_the_eager_gradient(test_dataset):
+    """Same seed, same rollout: the actions, the losses and the gradient agree (to float reassociation: 1e-4)."""
+    eager, g_eager, l_eager = _one_update(test_dataset, "off")
+    compiled, g_comp, l_comp = _one_update(test_dataset, "on")
+    assert not eager.step.compiled and compiled.step.compiled
+    assert eager._tape is None and compiled.policy.lstm.tape is None
+    assert torch.equal(eager.storage.actions, compiled.storage.actions)  # the same trajectory was sampled
+    assert abs(l_eager["loss"] - l_comp["loss"]) <= 1e-4 * max(1.0, abs(l_eager["loss"]))
+    assert torch.allclose(g_eager, g_comp, rtol=1e-3, atol=1e-5)
+    assert torch.nn.functional.cosine_similarity(g_eager, g_comp, dim=0) > 0.9999
+
+
+def test_a_failed_compile_falls_back_to_eager(monkeypatch):
+    """A compiler that fails (no C++ compiler, an unsupported op) costs speed, never the run."""
+    from mtnav.models.observation import dummy_observation
+    from mtnav.models.policy import build_policy
+    from mtnav.models.presets import preset_config
+
+    def broken(fn, **kwargs):
+        def run(*args):
+            raise RuntimeError("no C++ compiler")
+        return run
+
+    monkeypatch.setattr(torch, "compile", broken)
+    policy = build_policy(preset_config("small", ["lstm_hidden=16"])).eval()
+    step = PolicyStep(policy, compiled=True)
+    obs, hidden = dummy_observation(3), policy.initial_state(3)
+    logits, value, _ = step(obs, hidden, torch.ones(3))
+    assert not step.compiled
+    want, want_value, _, _ = policy(obs, hidden, torch.ones(3))
+    assert torch.equal(logits, want) and torch.equal(value, want_value)
+
+
+def test_auto_compiles_long_runs_only():
+    cpu = torch.device("cpu")
+    assert wants_compile("auto", AUTO_MIN_STEPS, cpu) and wants_compile("auto", 0, cpu)  # 0: episode-capped
+    assert not wants_compile("auto", AUTO_MIN_STEPS - 1, cpu)
+    assert wants_compile("on", 10, cpu) and not wants_compile("off", 10**9, cpu)
