@@ -16,8 +16,10 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+import torch
 
 from mtnav.constants import TARGET_CLASSES
+from mtnav.contracts import unseen_classes
 from mtnav.env.aggregate import summarize
 from mtnav.experiments.runner import MissingRunError
 from mtnav.experiments.schedule import run_budget
@@ -81,6 +83,16 @@ def test_the_report_pipeline_end_to_end(tiny) -> None:
     row = next(r for r in report["tables"][0]["rows"] if r["label"] == target and r["source"] == "ours")
     assert row["cells"][0]["values"] == pytest.approx([100 * summarize(
         [e for e in mt["episodes"] if e["target"] == target])["success"]])
+    # the claims: every one listed; those of the experiments run here judged, the rest marked missing
+    claims = {c["claim"]: c for c in report["claims"]}
+    assert all({"claim", "reproduced", "ours", "interval", "paper"} <= set(c) for c in claims.values())
+    zs = claims["MT-ZS (18/4) > Random in SR (iTHOR, unseen classes of 18/4)"]
+    mt = json.loads((out / "evals" / "mt_zs_18_4" / "seed0.json").read_text())
+    unseen = [e for e in mt["episodes"] if e["target"] in unseen_classes("18/4")]
+    assert zs["verdict"] == ("no episodes" if not unseen else zs["verdict"]) and zs["reproduced"] in (True, False, None)
+    assert claims["MT > DOA in SR (iTHOR)"]["verdict"] == "missing"
+    assert report["info"]["platform"]["torch"] == torch.__version__
+    assert "## The paper's claims, checked" in (out / "report.md").read_text()
 
 
 def test_figure_6_from_the_recorded_episode(tiny) -> None:

@@ -58,3 +58,5 @@ def test_auto_compiles_long_runs_only():
     assert wants_compile("auto", AUTO_MIN_STEPS, cpu) and wants_compile("auto", 0, cpu)  # 0: episode-capped
     assert not wants_compile("auto", AUTO_MIN_STEPS - 1, cpu)
     assert wants_compile("on", 10, cpu) and not wants_compile("off", 10**9, cpu)
+    assert not wants_compile("auto", 0, cpu, bf16=True)  # compiled bf16 autocast was slower on a CPU
+    assert wants_compile("on", 0, cpu, bf16=True)

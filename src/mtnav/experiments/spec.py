@@ -28,7 +28,7 @@ class ExperimentError(MtnavError, ValueError):
 
 EXPERIMENT_KEYS = {"description", "dataset", "model", "model_overrides", "train_overrides"}
 BUDGET_KEYS = {"description", "seeds", "jobs", "datasets", "train", "eval", "experiments", "figure_experiment",
-               "first_seed_only"}
+               "first_seed_only", "seed_counts"}
 DATASET_KEYS = {"path", "scenes", "split", "episodes"}
 TRAIN_KEYS = {"preset", "options", "model_options"}
 EVAL_KEYS = {"record_episodes"}
@@ -87,10 +87,13 @@ class Budget:
     figure_experiment: str
     record_episodes: int
     first_seed_only: tuple[str, ...] = ()  # experiments run at the first seed only (a smaller budget)
+    seed_counts: dict[str, int] = field(default_factory=dict)  # experiment -> run at its first N seeds only
     source: str = ""
 
     def seeds_of(self, experiment: str) -> tuple[int, ...]:
-        return self.seeds[:1] if experiment in self.first_seed_only else self.seeds
+        if experiment in self.first_seed_only:
+            return self.seeds[:1]
+        return self.seeds[:self.seed_counts.get(experiment, len(self.seeds))]
 
 
 # ------------------------------------------------------------------------------------------------------ files
@@ -213,10 +216,16 @@ def load_budget(name: str) -> Budget:
         experiments=tuple(_need(data, "experiments", list, path)),
         figure_experiment=_need(data, "figure_experiment", str, path, "mt"),
         record_episodes=_need(ev, "record_episodes", int, path, 10),
-        first_seed_only=tuple(_need(data, "first_seed_only", list, path, [])), source=str(path))
-    stray = [e for e in budget.first_seed_only if e not in budget.experiments]
-    if stray:
-        raise ExperimentError(f"{path}: 'first_seed_only' names {stray[0]!r}, which is not one of 'experiments'")
+        first_seed_only=tuple(_need(data, "first_seed_only", list, path, [])),
+        seed_counts=dict(_need(data, "seed_counts", dict, path, {})), source=str(path))
+    for key, names in (("first_seed_only", budget.first_seed_only), ("seed_counts", budget.seed_counts)):
+        stray = [e for e in names if e not in budget.experiments]
+        if stray:
+            raise ExperimentError(f"{path}: {key!r} names {stray[0]!r}, which is not one of 'experiments'")
+    bad = {e: n for e, n in budget.seed_counts.items() if not (isinstance(n, int) and not isinstance(n, bool) and n >= 1)}
+    if bad:
+        e, n = next(iter(bad.items()))
+        raise ExperimentError(f"{path}: 'seed_counts' gives {e!r} {n!r} seeds; want an integer >= 1")
     for name in budget.experiments:
         exp = load_experiment(name)
         if exp.dataset not in datasets:

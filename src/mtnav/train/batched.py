@@ -90,7 +90,7 @@ class BatchedTrainer:
         self.optimizer = torch.optim.Adam(self.policy.parameters(), lr=cfg.lr, eps=cfg.adam_eps, amsgrad=cfg.amsgrad)
         self.keys = list(self.policy.required_inputs)
         # the rollout's policy step, eager or compiled (a compiled step differentiates its graph whole: no tape)
-        self.step = PolicyStep(self.policy, wants_compile(cfg.compile, cfg.total_steps, self.device))
+        self.step = PolicyStep(self.policy, wants_compile(cfg.compile, cfg.total_steps, self.device, self.bf16))
         self._graph = None
         self._tape: InputTape | None = None
         space = self.env.single_observation_space
@@ -285,7 +285,7 @@ class BatchedTrainer:
         finally:
             self.book.close()
         return self.book.finish({"steps": self.steps, "episodes": self.episodes, "updates": self.updates,
-                                 "seconds": time.perf_counter() - t0, "val": final_val,
+                                 "seconds": time.perf_counter() - t0, "val": final_val, "compiled": self.step.compiled,
                                  "param_digest": self.param_digest()})
 
     def param_digest(self) -> str:

@@ -88,10 +88,12 @@ def bench_batched(data: str, seconds: float, overrides: list[str], preset: str =
 
 
 def _steady_rate(trainer: Any, seconds: float) -> float:
-    """Env steps/s of whole updates after a warm-up update (which compiles, where the step is compiled)."""
+    """Env steps/s of whole updates after two warm-up updates (the first compiles, where the step is compiled;
+    the second runs every graph once more, so no compile falls inside the measured window)."""
     per_update = trainer.cfg.rollout * trainer.cfg.num_envs
-    trainer.collect()
-    trainer.update()
+    for _ in range(2):
+        trainer.collect()
+        trainer.update()
     steps, t0 = 0, time.perf_counter()
     while time.perf_counter() - t0 < seconds:
         trainer.collect()

@@ -104,7 +104,10 @@ class RunBook:
 
     def finish(self, record: dict[str, Any]) -> dict[str, Any]:
         """The run's result (``record`` plus the best validation and the last checkpoint), written as its summary."""
-        out = {**record, "best_val": self.best, "checkpoint": str(self.last_ckpt) if self.last_ckpt else None}
+        from mtnav.platform import platform_info
+
+        out = {**record, "best_val": self.best, "checkpoint": str(self.last_ckpt) if self.last_ckpt else None,
+               "platform": platform_info()}
         if self.writes:
             write_summary(self.run_dir, out)
         return out

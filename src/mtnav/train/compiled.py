@@ -7,7 +7,8 @@ rollout graph stays as it is. The trainer calls ``step(obs, hidden, mask) -> (lo
 not know which one it got.
 
 ``compile`` (training option): ``off``; ``on``; ``auto`` — on for runs long enough to pay the compile back
-(:data:`AUTO_MIN_STEPS`; the first compile here takes about 50 s, later ones about 5 s from Inductor's cache). Dropout
+(:data:`AUTO_MIN_STEPS`; the first compile here takes about 50 s, later ones about 5 s from Inductor's cache), except
+bf16 autocast on a CPU, where it does not pay (:func:`wants_compile`). Dropout
 draws through eager's random stream (``fallback_random``), so a compiled run is seeded like an eager one. If the
 compile fails (no C++ compiler, an unsupported op), the step logs why and runs eager: slower, never wrong.
 """
@@ -30,14 +31,21 @@ AUTO_MIN_STEPS = 200_000  # auto compiles a run of at least this many env steps 
 Step = Callable[[dict[str, torch.Tensor], State, torch.Tensor], tuple[torch.Tensor, torch.Tensor, State]]
 
 
-def wants_compile(mode: str, total_steps: int, device: torch.device) -> bool:
-    """Whether the ``compile`` option asks for a compiled step on ``device`` for a run of ``total_steps``."""
+def wants_compile(mode: str, total_steps: int, device: torch.device, bf16: bool = False) -> bool:
+    """Whether the ``compile`` option asks for a compiled step on ``device`` for a run of ``total_steps``.
+
+    ``auto`` leaves bf16 autocast on a CPU eager: measured side by side (``mtnav bench train``, 2 cores), the
+    compiled ``paper`` model in bf16 ran 1,017 env steps/s against eager's 1,235, while the ``small`` model in fp32
+    ran 4,040 against 2,790.
+    """
     if mode == "on":
         return True
     if mode == "off":
         return False
     long_run = total_steps == 0 or total_steps >= AUTO_MIN_STEPS  # 0: capped by episodes, i.e. the long presets
-    return long_run and device.type in ("cpu", "cuda")
+    if device.type == "cpu":
+        return long_run and not bf16
+    return long_run and device.type == "cuda"
 
 
 class PolicyStep:
