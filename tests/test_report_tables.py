@@ -245,3 +245,24 @@ def test_experiment_and_budget_files_are_checked(tmp_path) -> None:
     budget.write_text("seeds: []\ndatasets: {}\ntrain: {preset: quick}\nexperiments: []\n")
     with pytest.raises(ExperimentError, match="'seeds' must be a non-empty list"):
         load_budget(str(budget))
+
+
+def test_every_cell_carries_the_interval_of_its_episodes(evals, tables) -> None:
+    """Each cell's 95 % interval is the two-level bootstrap of exactly the episodes its figure averages."""
+    from mtnav.report.intervals import interval
+    from mtnav.report.tables import CELL_REPLICATES
+
+    mt = evals["mt"]
+    row = next(r for r in tables["table7"]["rows"] if r["label"] == "MT")
+    want = interval([[100 * e["success"] for e in r["episodes"]] for r in mt], n=CELL_REPLICATES)
+    assert row["cells"][0]["interval"] == pytest.approx([want.low, want.high])
+    assert want.low <= row["cells"][0]["mean"] <= want.high
+    long = [[100 * e["cp"] for e in r["episodes"] if e["best_length"] >= 5] for r in evals["robothor_doa"]]
+    row = next(r for r in tables["table8"]["rows"] if r["label"] == "DOA")
+    want = interval(long, n=CELL_REPLICATES)
+    assert row["cells"][11]["interval"] == pytest.approx([want.low, want.high])
+    target = mt[0]["episodes"][0]["target"]
+    row = next(r for r in tables["table11"]["rows"] if r["label"] == target and r["source"] == "ours")
+    want = interval([[e["ep_length"] for e in r["episodes"] if e["target"] == target] for r in mt], n=CELL_REPLICATES)
+    assert row["cells"][12]["interval"] == pytest.approx([want.low, want.high])
+    assert "[" in table_markdown(all_tables(evals, {})[0])  # rendered beside mean ± std

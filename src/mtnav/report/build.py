@@ -76,7 +76,7 @@ def load_evals(budget: Budget, out: Path, skip: Sequence[str] = ()
 def _jsonable_table(t: Table) -> dict[str, Any]:
     def cell(c: Any) -> Any:
         if isinstance(c, Cell):
-            return {"mean": c.mean, "std": c.std, "values": list(c.values)}
+            return {"mean": c.mean, "std": c.std, "values": list(c.values), "interval": [c.low, c.high]}
         return c
     return {"key": t.key, "title": t.title, "lead": t.lead, "columns": t.columns, "notes": t.notes,
             "rows": [{"label": r.label, "source": r.source, "lead": r.lead, "missing": r.missing,
@@ -144,7 +144,8 @@ def render(budget: Budget, out: Path, tables: list[Table], figures_written: list
 
         lines += ["## The paper's claims, checked", "", claims_markdown(info["claims"]), ""]
     lines += ["## How these numbers differ from the paper's", ""] + [f"- {d}" for d in DIFFERENCES] + [""]
-    lines += ["## Budget", "", f"- seeds: {', '.join(map(str, budget.seeds))} (cells: mean ± std over seeds)",
+    lines += ["## Budget", "", f"- seeds: {', '.join(map(str, budget.seeds))} (cells: mean ± std over seeds "
+              "[95 % interval of the mean: a two-level bootstrap, seeds and then episodes resampled])",
               f"- training: preset `{budget.train_preset}` with {json.dumps(budget.train_options)}, model options "
               f"{json.dumps(budget.model_options)}"]
     for name, ds in budget.datasets.items():

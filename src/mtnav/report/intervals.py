@@ -45,16 +45,21 @@ def _clean(per_seed: Sequence[Sequence[float]]) -> list[np.ndarray]:
 
 def replicates(per_seed: Sequence[Sequence[float]], n: int = DEFAULT_REPLICATES,
                rng: np.random.Generator | None = None) -> np.ndarray:
-    """``n`` two-level bootstrap replicates of the mean over seeds of the mean over episodes."""
+    """``n`` two-level bootstrap replicates of the mean over seeds of the mean over episodes.
+
+    Vectorised: for every seed, ``n x k`` episode resamples are drawn at once (one per replicate and draw slot, so a
+    seed drawn twice in one replicate gets two independent resamples), then each replicate averages the slots'
+    means of the seeds it drew.
+    """
     rng = rng or np.random.default_rng(0)
     seeds = _clean(per_seed)
     k = len(seeds)
-    out = np.empty(n)
     picks = rng.integers(0, k, size=(n, k))
-    for r in range(n):
-        means = [seeds[j][rng.integers(0, len(seeds[j]), len(seeds[j]))].mean() for j in picks[r]]
-        out[r] = float(np.mean(means))
-    return out
+    slot_means = np.empty((k, n, k))  # [seed, replicate, slot]: a resample mean of that seed's episodes
+    for j, values in enumerate(seeds):
+        slot_means[j] = values[rng.integers(0, len(values), size=(n, k, len(values)))].mean(-1)
+    chosen = slot_means[picks, np.arange(n)[:, None], np.arange(k)[None, :]]  # (n, k)
+    return chosen.mean(1)
 
 
 def interval(per_seed: Sequence[Sequence[float]], n: int = DEFAULT_REPLICATES, level: float = 0.95,

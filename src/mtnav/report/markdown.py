@@ -1,4 +1,4 @@
-"""Tables as Markdown: ours as ``mean ± std`` over seeds, the paper's rows in italics and labelled *paper*."""
+"""Tables as Markdown: ours as ``mean ± std [95 % interval]`` over seeds, the paper's rows in italics, labelled *paper*."""
 
 from __future__ import annotations
 
@@ -9,7 +9,10 @@ def fmt_cell(cell: Cell | float | None, source: str, digits: int = 2) -> str:
     if isinstance(cell, Cell):
         if cell.mean is None:
             return "—"
-        return f"{cell.mean:.{digits}f}" if cell.std is None else f"{cell.mean:.{digits}f} ± {cell.std:.{digits}f}"
+        text = f"{cell.mean:.{digits}f}" if cell.std is None else f"{cell.mean:.{digits}f} ± {cell.std:.{digits}f}"
+        if cell.low is not None and cell.high is not None:
+            text += f" [{cell.low:.{max(digits - 1, 1)}f}, {cell.high:.{max(digits - 1, 1)}f}]"
+        return text
     if cell is None:
         return ""
     if source == "delta":

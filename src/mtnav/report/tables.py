@@ -1,7 +1,8 @@
 """The paper's tables computed from evaluation results: pure functions, no files, no plotting.
 
 Each table is a list of rows of cells. Our cells are the mean and standard deviation (n - 1) over seeds of one
-figure of each seed's evaluation — the summary, a breakdown (per target class, per room type), or a subset of
+figure of each seed's evaluation, with the 95 % interval of that mean (a two-level bootstrap over the seeds and
+the episodes behind the figure, :mod:`mtnav.report.intervals`) — the summary, a breakdown (per target class, per room type), or a subset of
 episodes re-aggregated with the metrics module (seen / unseen classes for zero-shot). Rates are shown in percent,
 episode time in seconds, episode length in steps. Rows from the paper sit under ours and are marked as the
 paper's; a figure the paper does not report is left empty, never filled in.
@@ -16,9 +17,10 @@ from typing import Any
 
 from mtnav.constants import ROOM_TYPES
 from mtnav.contracts import LONG_PREFIX as L5
-from mtnav.contracts import META_METRICS, PAPER_METRICS, RATES, columns, unseen_classes
+from mtnav.contracts import LONG_THRESHOLD, META_METRICS, PAPER_METRICS, RATES, columns, unseen_classes
 from mtnav.env.aggregate import summarize
 from mtnav.report import paper
+from mtnav.report.intervals import interval
 
 SR_SPL = (("SR", "success"), ("SPL", "spl"), ("SR L≥5", L5 + "success"), ("SPL L≥5", L5 + "spl"))
 SIX = columns(PAPER_METRICS)
@@ -32,20 +34,45 @@ Evals = dict[str, list[dict[str, Any]]]
 
 @dataclass(frozen=True)
 class Cell:
-    """A figure over seeds: mean, sample std (None with one seed) and the per-seed values, in display units."""
+    """A figure over seeds: mean, sample std (None with one seed), the per-seed values, in display units, and the
+    95 % interval of the mean (two-level bootstrap over seeds and episodes; None where no episodes back it)."""
 
     mean: float | None
     std: float | None
     values: tuple[float, ...]
+    low: float | None = None
+    high: float | None = None
 
     @classmethod
-    def of(cls, values: Sequence[float | None]) -> "Cell":
+    def of(cls, values: Sequence[float | None], episodes: Sequence[Sequence[float]] | None = None) -> "Cell":
         got = tuple(float(v) for v in values if v is not None and math.isfinite(float(v)))
         if not got:
             return cls(None, None, ())
         mean = sum(got) / len(got)
         std = math.sqrt(sum((v - mean) ** 2 for v in got) / (len(got) - 1)) if len(got) > 1 else None
-        return cls(mean, std, got)
+        low = high = None
+        if episodes and any(len(e) for e in episodes):
+            iv = interval(episodes, n=CELL_REPLICATES)
+            low, high = iv.low, iv.high
+        return cls(mean, std, got, low, high)
+
+
+CELL_REPLICATES = 500  # bootstrap replicates per table cell (the claims use 2,000)
+EpisodePick = Callable[[dict[str, Any]], list[dict[str, Any]]]  # results -> the episodes a cell's figure averages
+
+
+def episode_values(episodes: Sequence[dict[str, Any]], key: str) -> list[float]:
+    """The per-episode values whose mean is the summary's ``key`` (the L>=5 subset for ``GreaterThan/5/...``), in
+    display units; episodes where the metric is undefined (NSNPL without a sighting) are left out, as the mean does."""
+    base, long = key.removeprefix(L5), key.startswith(L5)
+    out = []
+    for e in episodes:
+        if long and e.get("best_length", 0) < LONG_THRESHOLD:
+            continue
+        v = display(base, e.get(base))
+        if v is not None:
+            out.append(v)
+    return out
 
 
 @dataclass
@@ -77,23 +104,31 @@ def display(key: str, value: float | None) -> float | None:
 Pick = Callable[[dict[str, Any]], dict[str, Any] | None]  # results -> the group of figures a cell reads
 
 
-def cells_over_seeds(runs: list[dict[str, Any]], keys: Sequence[str], pick: Pick = lambda r: r["summary"]
-                     ) -> list[Cell | None]:
-    """One :class:`Cell` per key: that figure of ``pick(results)`` in each seed's results, in display units."""
+def all_episodes(results: dict[str, Any]) -> list[dict[str, Any]]:
+    return list(results.get("episodes", []))
+
+
+def cells_over_seeds(runs: list[dict[str, Any]], keys: Sequence[str], pick: Pick = lambda r: r["summary"],
+                     episodes: EpisodePick | None = all_episodes) -> list[Cell | None]:
+    """One :class:`Cell` per key: that figure of ``pick(results)`` in each seed's results, in display units, with
+    its interval from the episodes ``episodes(results)`` picks (the same episodes ``pick``'s summary averages)."""
     out: list[Cell | None] = []
+    chosen = [episodes(r) for r in runs] if episodes is not None else None
     for key in keys:
         per_seed = []
         for r in runs:
             group = pick(r)
             per_seed.append(None if group is None else display(key, group.get(key)))
-        out.append(Cell.of(per_seed))
+        values = [episode_values(eps, key) for eps in chosen] if chosen is not None else None
+        out.append(Cell.of(per_seed, values))
     return out
 
 
 def _ours(label: str, evals: Evals, exp: str, keys: Sequence[str], missing: dict[str, list[str]],
-          pick: Pick = lambda r: r["summary"], lead: list[str] | None = None
-          ) -> Row:
-    return Row(label, cells_over_seeds(evals.get(exp, []), keys, pick), "ours", list(lead or []), missing.get(exp, []))
+          pick: Pick = lambda r: r["summary"], lead: list[str] | None = None,
+          episodes: EpisodePick | None = all_episodes) -> Row:
+    return Row(label, cells_over_seeds(evals.get(exp, []), keys, pick, episodes), "ours", list(lead or []),
+               missing.get(exp, []))
 
 
 def _paper(values: dict[str, float] | Sequence[float] | None, keys: Sequence[str], lead_width: int = 0,
@@ -195,7 +230,8 @@ def zero_shot(evals: Evals, missing: dict[str, list[str]]) -> Table:
             cells: list[Cell | float | None] = []
             for part in ("unseen", "seen"):
                 keep = (lambda e, u=unseen: e["target"] in u) if part == "unseen" else (lambda e, u=unseen: e["target"] not in u)
-                cells += cells_over_seeds(evals.get(name, []), keys, lambda r, k=keep: _subset_summary(r, k))
+                cells += cells_over_seeds(evals.get(name, []), keys, lambda r, k=keep: _subset_summary(r, k),
+                                          lambda r, k=keep: [e for e in all_episodes(r) if k(e)])
             rows.append(Row(label, cells, "ours", [split], missing.get(name, [])))
             ref = paper.TABLE9[(paper_name, split)]
             rows.append(Row("paper", [ref["unseen"].get(k) for k in keys] + [ref["seen"].get(k) for k in keys],
@@ -219,7 +255,8 @@ def per_target(evals: Evals, missing: dict[str, list[str]], exp: str) -> Table:
     targets = sorted({t for r in evals.get(exp, []) for t in r["breakdown"]["target"]})
     rows: list[Row] = []
     for target in targets:
-        rows += _rows(_ours(target, evals, exp, keys, missing, lambda r, t=target: r["breakdown"]["target"].get(t)),
+        rows += _rows(_ours(target, evals, exp, keys, missing, lambda r, t=target: r["breakdown"]["target"].get(t),
+                            episodes=lambda r, t=target: [e for e in all_episodes(r) if e["target"] == t]),
                       _paper(ref.get(target), keys))
     return Table(f"table{number}", f"Table {number} — {label} per target class (iTHOR test)",
                  [c for c, _ in TWELVE] + ["Length"], rows, lead=["Target"])
@@ -233,8 +270,9 @@ def per_room(evals: Evals, missing: dict[str, list[str]]) -> Table:
     rows: list[Row] = []
     for room in rooms:
         pick = lambda r, room=room: r["breakdown"]["room_type"].get(room)  # noqa: E731
-        doa = _ours("DOA", evals, "doa", keys, missing, pick, [room])
-        mt = _ours("MT", evals, "mt", keys, missing, pick, [room])
+        eps = lambda r, room=room: [e for e in all_episodes(r) if e["room_type"] == room]  # noqa: E731
+        doa = _ours("DOA", evals, "doa", keys, missing, pick, [room], eps)
+        mt = _ours("MT", evals, "mt", keys, missing, pick, [room], eps)
         rows += [doa, *_rows(_paper(paper.TABLE12.get((room, "DOA")), keys, lead=[room])), mt,
                  *_rows(_paper(paper.TABLE12.get((room, "MT")), keys, lead=[room])),
                  Row("MT − DOA", [_diff(a, b) for a, b in zip(mt.cells, doa.cells)], "delta", [room])]
