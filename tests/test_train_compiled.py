@@ -60,3 +60,20 @@ def test_auto_compiles_long_runs_only():
     assert wants_compile("on", 10, cpu) and not wants_compile("off", 10**9, cpu)
     assert not wants_compile("auto", 0, cpu, bf16=True)  # compiled bf16 autocast was slower on a CPU
     assert wants_compile("on", 0, cpu, bf16=True)
+
+
+def test_threads_zero_starts_from_the_free_cores_and_keeps_deciding(test_dataset, monkeypatch):
+    """threads=0: the trainer starts with the cores other processes leave free and hands the rest to the governor."""
+    import mtnav.train.batched as batched
+
+    before = torch.get_num_threads()
+    monkeypatch.setattr(batched, "free_cores", lambda cores: 1)  # another process keeps the other core busy
+    try:
+        t = BatchedTrainer(train_config("quick", [f"data={test_dataset}", *[o for o in TINY if o != "threads=1"],
+                                                  "threads=0"]))
+        assert torch.get_num_threads() == 1 and t.governor is not None and t.governor.threads == 1
+        assert t.governor.max_threads == batched.default_threads(1)
+        fixed = BatchedTrainer(train_config("quick", [f"data={test_dataset}", *TINY]))
+        assert fixed.governor is None and torch.get_num_threads() == 1
+    finally:
+        torch.set_num_threads(before)

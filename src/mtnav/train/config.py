@@ -84,7 +84,8 @@ class TrainConfig:
     # reproducibility and hardware
     seed: int = 0
     device: str = "auto"  # auto: cuda when there is one, else cpu
-    threads: int = 0  # torch threads per process; 0 = all cores (batched) / 1 (each A3C worker)
+    threads: int = 0  # torch threads per process; 0 = the free cores, re-decided while training (batched) / 1 (A3C)
+    # (a run is bit-for-bit a function of its config only at a fixed thread count: give threads=N to rerun exactly)
     precision: str = "fp32"  # batched: fp32 | bf16 autocast (bf16 matmuls, fp32 weights) | auto (bf16 where fast)
     compile: str = "auto"  # batched: torch.compile the policy step: off | on | auto (runs >= 200k steps)
 
