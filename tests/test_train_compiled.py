@@ -32,6 +32,25 @@ def test_compiled_step_gives_the_eager_gradient(test_dataset):
     assert torch.nn.functional.cosine_similarity(g_eager, g_comp, dim=0) > 0.9999
 
 
+def test_one_process_compiles_one_model_after_another(monkeypatch):
+    """A report's job worker trains many models in one process: each must still get a compiled step (Dynamo's
+    per-code-object cache would otherwise hit its recompile limit; the limit is lowered here to show it at once)."""
+    from mtnav.models.observation import dummy_observation
+    from mtnav.models.policy import build_policy
+    from mtnav.models.presets import preset_config
+
+    monkeypatch.setattr(torch._dynamo.config, "recompile_limit", 1)
+    obs = dummy_observation(2)
+    with torch.no_grad():
+        for hidden in (8, 12):
+            policy = build_policy(preset_config("baseline", ["size=small", f"lstm_hidden={hidden}"])).eval()
+            step = PolicyStep(policy, compiled=True)
+            logits, _, _ = step(obs, policy.initial_state(2), torch.ones(2))
+            assert step.compiled, hidden
+            want, _, _, _ = policy(obs, policy.initial_state(2), torch.ones(2))
+            assert torch.allclose(logits, want, atol=1e-5)
+
+
 def test_a_failed_compile_falls_back_to_eager(monkeypatch):
     """A compiler that fails (no C++ compiler, an unsupported op) costs speed, never the run."""
     from mtnav.models.observation import dummy_observation

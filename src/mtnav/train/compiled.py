@@ -62,6 +62,10 @@ class PolicyStep:
             import torch._inductor.config as inductor
 
             inductor.fallback_random = True  # dropout masks from torch's own generator, as eager draws them
+            # Dynamo caches compiled code per code object, and every PolicyStep shares ``_eager``'s: without a reset a
+            # process that trains one model after another (a report's job worker) would pile up guards until the
+            # recompile limit turns compiling off. A process compiles one policy at a time.
+            torch._dynamo.reset()
             self._fn = torch.compile(self._eager, dynamic=False, fullgraph=True)
 
     def _eager(self, obs: dict[str, torch.Tensor], hidden: State, mask: torch.Tensor
