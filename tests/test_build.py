@@ -220,3 +220,15 @@ def test_bad_build_options_are_one_line_errors(tmp_path):
     r = subprocess.run([sys.executable, "-m", "mtnav.cli.main", "data", "build", "--out", str(afile), "--scenes",
                         "FloorPlan402"], capture_output=True, text=True)
     assert r.returncode == 2 and "is a file" in r.stderr and "Traceback" not in r.stderr
+
+
+def test_episode_lists_are_shuffled_so_any_prefix_spans_the_scenes():
+    """The field's lists mix their scenes (the first 250 of kitchen_val_22 hold all five); evaluation and validation
+    read prefixes, so ours must too: 5 scenes x 200 episodes, the first 25 and the first 250 cover every scene."""
+    from mtnav.offline.build import shuffled_episodes
+
+    eps = [(f"FloorPlan{21 + 2 * k}", i) for k in range(5) for i in range(200)]
+    out = shuffled_episodes(eps, 0, "val", "kitchen")
+    assert sorted(out) == sorted(eps)  # the same episodes, each once
+    assert {s for s, _ in out[:25]} == {s for s, _ in eps} == {s for s, _ in out[:250]}
+    assert out == shuffled_episodes(eps, 0, "val", "kitchen") != shuffled_episodes(eps, 1, "val", "kitchen")

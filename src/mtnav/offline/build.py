@@ -365,7 +365,10 @@ def _build_locked(root: Path, opts: BuildOptions, names: list[str], progress: bo
 def write_episode_lists(root: Path, names: Iterable[str], opts: BuildOptions) -> dict[str, int]:
     """Draw the val and test episode lists (pickle and JSON) for every room type with scenes in those splits.
 
-    Each scene's episodes come from its own seed, so the lists do not depend on which scenes were built when.
+    Each scene's episodes come from its own seed, so the lists do not depend on which scenes were built when. Each
+    room type's list is then shuffled (seeded), as the field's lists are: evaluation and validation read the
+    *first* N episodes of a list, and a list ordered by scene would make the first 250 cover one or two of its five
+    scenes.
     """
     if opts.episodes_per_scene == 0:
         return {}
@@ -378,9 +381,16 @@ def write_episode_lists(root: Path, names: Iterable[str], opts: BuildOptions) ->
             rng = np.random.default_rng(stable_seed("episodes", opts.seed, name))
             by_room.setdefault(ds.room_type(name), []).extend(draw_episodes(data, opts.episodes_per_scene, rng))
         for room, eps in by_room.items():
+            eps = shuffled_episodes(eps, opts.seed, split, room)
             write_episodes(root, room, split, eps)
             counts[f"{room}_{split}"] = len(eps)
     return counts
+
+
+def shuffled_episodes(episodes: list, seed: int, split: str, room: str) -> list:
+    """A room type's episode list in a seeded random order, so that any prefix samples all of its scenes."""
+    order = np.random.default_rng(stable_seed("episode-order", seed, split, room)).permutation(len(episodes))
+    return [episodes[i] for i in order]
 
 
 class _NoBar:
