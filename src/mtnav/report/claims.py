@@ -17,15 +17,16 @@ from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from typing import Any
 
-from mtnav.contracts import unseen_classes
+from mtnav.contracts import PAPER_METRICS, columns, unseen_classes
 from mtnav.report import paper
 from mtnav.report.intervals import difference, verdict
+from mtnav.report.tables import episode_values
 
 NAMES = {"random": "Random", "baseline": "Baseline", "doa": "DOA", "mt": "MT", "it_st": "IT+ST",
          "it_st_nt": "IT+ST+NT", "it_st_nt_et": "IT+ST+NT+ET", "no_mtc": "MT without MTC",
          "no_rma": "MT without R_MA", "rma_all": "MT with R_MA all along", "mt_zs_18_4": "MT-ZS (18/4)",
          "mt_zs_14_8": "MT-ZS (14/8)"}
-METRIC_NAMES = {"success": "SR", "spl": "SPL", "ssr": "SSR", "nsnpl": "NSNPL", "rep": "REP", "cp": "CP"}
+METRIC_NAMES = {key: label for label, key in columns(PAPER_METRICS)}
 
 
 @dataclass(frozen=True)
@@ -96,8 +97,8 @@ def _per_seed(evals: Sequence[Mapping[str, Any]], metric: str, unseen: str | Non
     keep = set(unseen_classes(unseen)) if unseen else None
     out = []
     for ev in evals:
-        values = [100.0 * float(ep[metric]) for ep in ev.get("episodes", [])
-                  if ep.get(metric) is not None and (keep is None or ep.get("target") in keep)]
+        episodes = [e for e in ev.get("episodes", []) if keep is None or e.get("target") in keep]
+        values = episode_values(episodes, metric)
         if values:
             out.append(values)
     return out
