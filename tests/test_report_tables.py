@@ -245,6 +245,29 @@ def test_experiment_and_budget_files_are_checked(tmp_path) -> None:
     budget.write_text("seeds: []\ndatasets: {}\ntrain: {preset: quick}\nexperiments: []\n")
     with pytest.raises(ExperimentError, match="'seeds' must be a non-empty list"):
         load_budget(str(budget))
+    base = ("seeds: [0]\ndatasets: {ithor: {path: d, split: val}}\ntrain: {preset: quick, options: "
+            "{total_steps: 1000}}\nexperiments: [baseline, mt]\nfigure_experiment: mt\n")
+    budget.write_text(base + "experiment_options: {doa: {total_steps: 5}}\n")
+    with pytest.raises(ExperimentError, match="'experiment_options' names 'doa', which is not one of"):
+        load_budget(str(budget))
+    budget.write_text(base + "experiment_options: {mt: 5}\n")
+    with pytest.raises(ExperimentError, match="'experiment_options' gives 'mt' 5; want a mapping"):
+        load_budget(str(budget))
+
+
+def test_experiment_options_lengthen_one_row_only(tmp_path) -> None:
+    """A budget's ``experiment_options`` apply to that experiment's runs, after the budget's own options."""
+    from mtnav.experiments.runner import train_config_for
+
+    budget = tmp_path / "b.yaml"
+    budget.write_text("seeds: [0]\ndatasets: {ithor: {path: d, split: val}}\ntrain: {preset: quick, options: "
+                      "{total_steps: 1000}, model_options: {rma_episodes: 7}}\nexperiments: [baseline, mt]\n"
+                      "figure_experiment: mt\nexperiment_options: {mt: {total_steps: 3000, rma_episodes: 9}}\n")
+    b = load_budget(str(budget))
+    mt = train_config_for(load_experiment("mt"), b, 0, tmp_path)
+    base = train_config_for(load_experiment("baseline"), b, 0, tmp_path)
+    assert (mt.total_steps, base.total_steps) == (3000, 1000)
+    assert mt.model_config().rma_episodes == 9 and base.model_config().rma_episodes == 7
 
 
 def test_every_cell_carries_the_interval_of_its_episodes(evals, tables) -> None:

@@ -65,7 +65,8 @@ def train_config_for(exp: Experiment, budget: Budget, seed: int, out: Path, thre
     data = budget.datasets[exp.dataset].folder(out)
     items = [f"model={exp.model}", f"name={exp.name}", f"seed={seed}", f"data={data}", "progress=false",
              f"threads={threads}", *as_items(budget.train_options), *as_items(budget.model_options),
-             *as_items(exp.model_overrides), *as_items(exp.train_overrides)]
+             *as_items(exp.model_overrides), *as_items(exp.train_overrides),
+             *as_items(budget.experiment_options.get(exp.name, {}))]
     if exp.zero_shot:
         if not embeddings:
             raise ExperimentError(f"experiment {exp.name!r} is zero-shot: give the class embeddings "

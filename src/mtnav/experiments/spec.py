@@ -28,7 +28,7 @@ class ExperimentError(MtnavError, ValueError):
 
 EXPERIMENT_KEYS = {"description", "dataset", "model", "model_overrides", "train_overrides"}
 BUDGET_KEYS = {"description", "seeds", "jobs", "datasets", "train", "eval", "experiments", "figure_experiment",
-               "first_seed_only", "seed_counts"}
+               "first_seed_only", "seed_counts", "experiment_options"}
 DATASET_KEYS = {"path", "scenes", "split", "episodes"}
 TRAIN_KEYS = {"preset", "options", "model_options"}
 EVAL_KEYS = {"record_episodes"}
@@ -88,6 +88,8 @@ class Budget:
     record_episodes: int
     first_seed_only: tuple[str, ...] = ()  # experiments run at the first seed only (a smaller budget)
     seed_counts: dict[str, int] = field(default_factory=dict)  # experiment -> run at its first N seeds only
+    # experiment -> training or model options applied after everything else (e.g. a longer run for one row)
+    experiment_options: dict[str, dict[str, Any]] = field(default_factory=dict)
     source: str = ""
 
     def seeds_of(self, experiment: str) -> tuple[int, ...]:
@@ -217,8 +219,10 @@ def load_budget(name: str) -> Budget:
         figure_experiment=_need(data, "figure_experiment", str, path, "mt"),
         record_episodes=_need(ev, "record_episodes", int, path, 10),
         first_seed_only=tuple(_need(data, "first_seed_only", list, path, [])),
-        seed_counts=dict(_need(data, "seed_counts", dict, path, {})), source=str(path))
-    for key, names in (("first_seed_only", budget.first_seed_only), ("seed_counts", budget.seed_counts)):
+        seed_counts=dict(_need(data, "seed_counts", dict, path, {})),
+        experiment_options=dict(_need(data, "experiment_options", dict, path, {})), source=str(path))
+    for key, names in (("first_seed_only", budget.first_seed_only), ("seed_counts", budget.seed_counts),
+                       ("experiment_options", budget.experiment_options)):
         stray = [e for e in names if e not in budget.experiments]
         if stray:
             raise ExperimentError(f"{path}: {key!r} names {stray[0]!r}, which is not one of 'experiments'")
@@ -226,6 +230,9 @@ def load_budget(name: str) -> Budget:
     if bad:
         e, n = next(iter(bad.items()))
         raise ExperimentError(f"{path}: 'seed_counts' gives {e!r} {n!r} seeds; want an integer >= 1")
+    for e, opts in budget.experiment_options.items():
+        if not isinstance(opts, dict) or not opts:
+            raise ExperimentError(f"{path}: 'experiment_options' gives {e!r} {opts!r}; want a mapping of options")
     for name in budget.experiments:
         exp = load_experiment(name)
         if exp.dataset not in datasets:

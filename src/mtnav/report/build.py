@@ -148,6 +148,7 @@ def render(budget: Budget, out: Path, tables: list[Table], figures_written: list
               "[95 % interval of the mean: a two-level bootstrap, seeds and then episodes resampled])",
               f"- training: preset `{budget.train_preset}` with {json.dumps(budget.train_options)}, model options "
               f"{json.dumps(budget.model_options)}"]
+    lines += [f"- {e}: also {json.dumps(opts)}" for e, opts in budget.experiment_options.items()]
     for name, ds in budget.datasets.items():
         per = "all" if ds.episodes is None else f"the first {ds.episodes}"
         lines.append(f"- {name}: `{ds.folder(out)}` (fingerprint {info['fingerprints'].get(name, '-')}), evaluated "
