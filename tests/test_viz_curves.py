@@ -41,3 +41,23 @@ def test_cli_writes_png_and_json(tmp_path, capsys):
     assert json.loads(out.with_suffix(".json").read_text())["curves"]["x"]["mean"] == pytest.approx([10.0, 30.0])
     assert main(["viz", "curves", f"y={tmp_path / 'none'}", "--out", str(out)]) != 0
     assert "no metrics/val.jsonl" in capsys.readouterr().err
+
+
+def test_panels_per_metric_with_levels_and_markdown(tmp_path):
+    from mtnav.viz.curves import curve_panels, curves_markdown
+
+    def run(folder, points):
+        (folder / "metrics").mkdir(parents=True)
+        (folder / "metrics" / "val.jsonl").write_text(
+            "".join(json.dumps({"step": s, "success": sr, "spl": spl}) + "\n" for s, sr, spl in points))
+        return folder
+
+    a = run(tmp_path / "a", [(1000, 0.1, 0.05), (2000, 0.3, 0.1)])
+    b = run(tmp_path / "b", [(1000, 0.3, 0.15), (2000, 0.5, 0.2)])
+    png, data = curve_panels(tmp_path / "p.png", {"mt": [a, b]}, levels={"random": {"success": 0.08, "spl": 0.04}})
+    assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    assert data["spl"]["mt"]["mean"] == pytest.approx([10.0, 15.0])
+    text = curves_markdown(data)
+    assert "| 2,000 | 40.0 (30.0–50.0) |" in text and "| 1,000 | 10.0 (5.0–15.0) |" in text
+    assert text.index("val SR") < text.index("val SPL")
+    assert curve_panels(tmp_path / "q.png", {"mt": [tmp_path / "none"]})[0] is None

@@ -98,8 +98,24 @@ def platform_record() -> dict[str, Any]:
     return platform_info()
 
 
+def curve_levels(budget: Budget, evals: dict[str, list[dict[str, Any]]]) -> dict[str, dict[str, float]]:
+    """The evaluated SR and SPL of each experiment that does not train (Random), mean over its seeds, when it
+    was evaluated on val: the level the validation curves are read against (a test figure would mix splits)."""
+    levels: dict[str, dict[str, float]] = {}
+    for name in budget.experiments:
+        exp = load_experiment(name)
+        if exp.trains or budget.datasets[exp.dataset].split != "val" or not evals.get(name):
+            continue
+        summaries = [e["summary"] for e in evals[name]]
+        levels[name] = {m: sum(s[m] for s in summaries) / len(summaries) for m in ("success", "spl")}
+    return levels
+
+
 def write_figures(budget: Budget, out: Path, tables: list[Table], data: dict[str, Path],
-                  recorded: dict[str, Any] | None, phases: dict[str, Any] | None) -> list[Path]:
+                  recorded: dict[str, Any] | None, phases: dict[str, Any] | None,
+                  levels: dict[str, dict[str, float]] | None = None, curves: dict[str, Any] | None = None
+                  ) -> list[Path]:
+    """Every figure the tables and runs allow; ``curves`` (a dict) receives the learning curves' numbers."""
     from mtnav.report import figures
 
     folder = out / "figures"
@@ -115,10 +131,13 @@ def write_figures(budget: Budget, out: Path, tables: list[Table], data: dict[str
             stem = "sr" if key == "success" else key
             written.append(figures.per_target_figure(folder / f"per_target_{stem}.png", column(by_key["table10"], name),
                                                      column(by_key["table11"], name), f"{name} (%)", key))
-    runs = {e: [run_dir(out, Job(e, s)) for s in budget.seeds_of(e)] for e in budget.experiments}
-    curve = figures.learning_curves(folder / "learning_curves.png", runs)
+    runs = {e: [run_dir(out, Job(e, s)) for s in budget.seeds_of(e)] for e in budget.experiments
+            if load_experiment(e).trains}
+    curve, numbers = figures.learning_curves(folder / "learning_curves.png", runs, levels)
     if curve:
         written.append(curve)
+        if curves is not None:
+            curves.update(numbers)
     if recorded is not None and phases is not None:
         exp = load_experiment(budget.figure_experiment)
         written += figures.episode_figures(folder, recorded, phases, data[exp.dataset])
@@ -164,6 +183,13 @@ def render(budget: Budget, out: Path, tables: list[Table], figures_written: list
         for p in figures_written:
             rel = p.relative_to(out)
             lines += [f"![{p.stem}]({rel.as_posix()})", ""]
+    if info.get("curves"):
+        from mtnav.viz.curves import curves_markdown
+
+        lines += ["## Learning curves (validation during training)", "", curves_markdown(info["curves"]), ""]
+        for name, level in info.get("curve_levels", {}).items():
+            lines.append(f"- {name}, evaluated on val: SR {100 * level['success']:.1f}, SPL {100 * level['spl']:.1f}")
+        lines.append("")
     if info.get("phases"):
         lines += ["## Which thinking leads in which phase (recorded episodes)", "", "```", info["phases"], "```", ""]
     return "\n".join(lines)
@@ -193,9 +219,11 @@ def write_report(run: BudgetRun, t0: float | None = None) -> ReportResult:
 
         recorded = json.loads(rec.read_text())
         phases = phase_summary(recorded["episodes"], where=str(rec))
-    figs = []
+    figs: list[Path] = []
+    curves: dict[str, Any] = {}
+    levels = curve_levels(budget, evals)
     try:
-        figs = write_figures(budget, out, tables, run.data, recorded, phases)
+        figs = write_figures(budget, out, tables, run.data, recorded, phases, levels, curves)
     except Exception as e:  # noqa: BLE001 — a figure must not cost the tables
         failures.append(f"figures: {type(e).__name__}: {e}")
         log.error("FAILED figures: %s\n%s", e, traceback.format_exc())
@@ -210,7 +238,7 @@ def write_report(run: BudgetRun, t0: float | None = None) -> ReportResult:
     info = {"date": time.strftime("%Y-%m-%d %H:%M"), "seconds": time.perf_counter() - t0, "hardware": hardware(),
             "platform": platform_record(), "claims": claims,
             "fingerprints": run.fingerprints, "phases": phases, "embeddings": run.embeddings,
-            "left_out": run.left_out}
+            "left_out": run.left_out, "curves": curves, "curve_levels": levels}
     text = render(budget, out, tables, figs, missing, failures, info)
     stem = "report" if complete else "report.partial"
     if complete:  # a complete report supersedes an earlier partial one
@@ -221,7 +249,8 @@ def write_report(run: BudgetRun, t0: float | None = None) -> ReportResult:
     payload = {"preset": budget.name, "complete": complete, "missing": missing, "failures": failures,
                "budget": {**asdict(budget), "source": Path(budget.source).name,
                           "datasets": {k: asdict(v) for k, v in budget.datasets.items()}},
-               "info": {k: v for k, v in info.items() if k != "claims"}, "claims": claims, "jobs": run.done,
+               "info": {k: v for k, v in info.items() if k not in ("claims", "curves", "curve_levels")},
+               "claims": claims, "curves": curves, "curve_levels": levels, "jobs": run.done,
                "tables": [_jsonable_table(t) for t in tables]}
     atomic_write_text(out / f"{stem}.json", json.dumps(payload, indent=1, default=str) + "\n")
     return ReportResult(out, complete, md, failures, missing, time.perf_counter() - t0, run.done)

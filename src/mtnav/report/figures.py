@@ -73,9 +73,12 @@ def ablation_figure(path: Path, table: Table) -> Path:
     return save_png(fig, path)
 
 
-def learning_curves(path: Path, runs: dict[str, list[Path]]) -> Path | None:
-    """Validation SR against training steps for each experiment (mean over seeds, band: min-max)."""
-    return viz_curves.learning_curves(path, runs, title="Validation success during training")[0]
+def learning_curves(path: Path, runs: dict[str, list[Path]], levels: dict[str, dict[str, float]] | None = None
+                    ) -> tuple[Path | None, dict[str, Any]]:
+    """Validation SR and SPL against training steps for each experiment (mean over seeds, band: min-max), with
+    the evaluated level of the agents that do not train; the PNG and the curves' numbers."""
+    return viz_curves.curve_panels(path, runs, levels=levels, title="Validation during training (mean over "
+                                   "seeds; band: min-max)")
 
 
 def pick_episode(episodes: list[dict[str, Any]]) -> dict[str, Any]:

@@ -80,3 +80,60 @@ def learning_curves(path: str | Path, runs: Mapping[str, Sequence[Path]], metric
     ax.legend(fontsize=6, ncol=2)
     fig.tight_layout()
     return save_png(fig, path), data
+
+
+METRIC_NAMES = {"success": "SR", "spl": "SPL"}
+
+
+def curve_panels(path: str | Path, runs: Mapping[str, Sequence[Path]], metrics: Sequence[str] = ("success", "spl"),
+                 levels: Mapping[str, Mapping[str, float]] | None = None, title: str | None = None
+                 ) -> tuple[Path | None, dict[str, dict[str, dict[str, list]]]]:
+    """One panel per metric (mean over seeds, band: min-max), with a dashed line for each agent in ``levels``
+    (``{label: {metric: fraction}}``: an agent that does not train, e.g. Random's evaluated rate); the PNG and
+    ``{metric: {label: curve}}``."""
+    data = {m: {label: curve(folders, m) for label, folders in runs.items()} for m in metrics}
+    if not any(c["steps"] for per in data.values() for c in per.values()):
+        return None, data
+    fig, axes = plt.subplots(1, len(metrics), figsize=(4.2 * len(metrics), 3.4), dpi=110, squeeze=False)
+    for ax, metric in zip(axes[0], metrics):
+        for k, (label, c) in enumerate(sorted(data[metric].items())):
+            color = f"C{k}"
+            if c["steps"]:
+                ax.plot(c["steps"], c["mean"], marker="o", ms=3, lw=1, color=color, label=f"{label} ({c['seeds']} seeds)")
+                if c["seeds"] > 1:
+                    ax.fill_between(c["steps"], c["low"], c["high"], color=color, alpha=0.15, lw=0)
+        for label, values in sorted((levels or {}).items()):
+            if metric in values:
+                ax.axhline(100.0 * values[metric], color="grey", ls="--", lw=1, label=f"{label} (evaluated)")
+        ax.set_xlabel("environment steps", fontsize=8)
+        ax.set_ylabel(f"val {METRIC_NAMES.get(metric, metric)} (%)", fontsize=8)
+        ax.tick_params(labelsize=7)
+        ax.set_ylim(bottom=0)
+    axes[0][0].legend(fontsize=6)
+    fig.suptitle(title or "Validation during training (mean; band: min-max over seeds)", fontsize=9)
+    fig.tight_layout()
+    return save_png(fig, path), data
+
+
+def curves_markdown(data: Mapping[str, Mapping[str, Mapping[str, list]]]) -> str:
+    """A table per metric: one row per validation step, one column per label, ``mean (min–max)``."""
+    blocks = []
+    for metric, per in data.items():
+        labels = [label for label, c in per.items() if c["steps"]]
+        if not labels:
+            continue
+        steps = sorted({s for label in labels for s in per[label]["steps"]})
+        rows = [f"| steps | {' | '.join(labels)} |", "|---:|" + "---:|" * len(labels)]
+        for step in steps:
+            cells = []
+            for label in labels:
+                c = per[label]
+                if step in c["steps"]:
+                    i = c["steps"].index(step)
+                    spread = f" ({c['low'][i]:.1f}–{c['high'][i]:.1f})" if c["seeds"] > 1 else ""
+                    cells.append(f"{c['mean'][i]:.1f}{spread}")
+                else:
+                    cells.append("")
+            rows.append(f"| {step:,} | {' | '.join(cells)} |")
+        blocks.append(f"val {METRIC_NAMES.get(metric, metric)} (%), mean over seeds (min–max):\n\n" + "\n".join(rows))
+    return "\n\n".join(blocks)

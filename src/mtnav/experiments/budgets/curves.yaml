@@ -1,10 +1,11 @@
 # The learning-curve study behind the `standard` budget and the quickstart's length (docs/results/curves/): the
 # quick preset's schedule and `small` model, unchanged but for its length, validated every 250k environment steps
-# on the first 50 val episodes of each room type (200). Baseline, IT+ST and DOA train 1.5M steps, MT 3M (the
-# longest run the 15-minute quickstart could afford). Two seeds, two runs side by side (one core each). The
+# on the first 50 val episodes of each room type (200). Baseline, IT+ST and DOA train 1.5M steps, MT 2M (about
+# the longest run the 15-minute quickstart affords on 2 cores: MT's runs here are the quickstart's, seeded 0 and
+# 1, with the quick preset's own validation). Two seeds, two runs side by side (one core each). The
 # final evaluation is each run's best-on-val checkpoint on 250 val episodes of each room type (1,000), as the
 # quickstart evaluates; no test episode is read.
-description: learning curves to MT's plateau (small model; 1.5M steps a run, MT 3M; 2 seeds; val only)
+description: learning curves to MT's plateau (small model; 1.5M steps a run, MT 2M; 2 seeds; val only)
 seeds: [0, 1]
 jobs: 2
 datasets:
@@ -14,7 +15,7 @@ train:
   options: {total_steps: 1500000, val_interval: 250000, val_episodes: 50, ckpt_interval: 250000, keep_last: 1}
   model_options: {size: small}
 experiment_options:
-  mt: {total_steps: 3000000}
+  mt: {total_steps: 2000000}
 eval:
   record_episodes: 10
 experiments: [random, baseline, it_st, doa, mt]
