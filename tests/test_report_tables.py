@@ -289,3 +289,19 @@ def test_every_cell_carries_the_interval_of_its_episodes(evals, tables) -> None:
     want = interval([[e["ep_length"] for e in r["episodes"] if e["target"] == target] for r in mt], n=CELL_REPLICATES)
     assert row["cells"][12]["interval"] == pytest.approx([want.low, want.high])
     assert "[" in table_markdown(all_tables(evals, {})[0])  # rendered beside mean ± std
+
+
+def test_tables_are_titled_with_the_split_the_budget_evaluates(tmp_path, evals) -> None:
+    from mtnav.report.build import retitled
+
+    budget = tmp_path / "b.yaml"
+    budget.write_text("seeds: [0]\ndatasets: {ithor: {path: d, split: val}}\ntrain: {preset: quick}\n"
+                      "experiments: [mt]\nfigure_experiment: mt\n")
+    tables = retitled(all_tables(evals, {}), load_budget(str(budget)))
+    t7 = next(t for t in tables if t.key == "table7")
+    assert t7.title == "Table 7 — comparison on iTHOR val" and "paper's rows are its iTHOR test" in t7.notes[-1]
+    assert all("iTHOR test" not in t.title for t in tables)
+    assert any("RoboTHOR val" in t.title for t in tables)  # RoboTHOR is not in this budget: its title stays
+    budget.write_text(budget.read_text().replace("split: val", "split: test"))
+    assert [t.title for t in retitled(all_tables(evals, {}), load_budget(str(budget)))] == \
+        [t.title for t in all_tables(evals, {})]

@@ -246,12 +246,13 @@ LEARNING_SCHEDULE: dict[str, Any] = dict(trainer="a2c", num_envs=32, rollout=20,
 # `paper`: the seed's settings (3M episodes, R_MA in the first 0.2M, the paper-size MT model) on the batched trainer
 # with that schedule, bf16 matmuls where the hardware runs them fast; `trainer=a3c workers=18 lr=1e-4 adam_eps=1e-3
 # amsgrad=true gae_lambda=1 max_grad_norm=100` is the paper's own trainer. `quick`: the `small` model on the same
-# schedule, sized to learn on 2 CPU cores in <= 15 minutes.
+# schedule for 2M steps, validated on 200 val episodes every 250k: the length the learning-curve study
+# (docs/results/curves/) shows still paying that fits 15 minutes on 2 CPU cores.
 TRAIN_PRESETS: dict[str, dict[str, Any]] = {
     "paper": dict(model="paper", **LEARNING_SCHEDULE, precision="auto", total_episodes=3_000_000,
                   val_interval=2_000_000, val_episodes=250, ckpt_interval=1_000_000),
-    "quick": dict(model="small", **LEARNING_SCHEDULE, total_steps=500_000, val_interval=100_000,
-                  val_episodes=25, ckpt_interval=50_000,
+    "quick": dict(model="small", **LEARNING_SCHEDULE, total_steps=2_000_000, val_interval=250_000,
+                  val_episodes=50, ckpt_interval=250_000,
                   model_overrides={"rma_episodes": 2_000, "dropout": 0.0}),
 }
 

@@ -3,8 +3,11 @@
 # compiled step) for 250k environment steps a run, two runs side by side (one core each). Random, Baseline, DOA and
 # MT on iTHOR have three seeds; the Table 1 and 2 ablations, MT-ZS and RoboTHOR two. Checkpoints are chosen on the
 # first 25 val episodes of each room type (100); iTHOR is tested on 250 episodes of each room type (1,000), as the
-# field evaluates, RoboTHOR on 500 val episodes. 250k steps is what fits the budget, not a plateau: MT's val curve
-# is still rising there (docs/results/standard/figures/learning_curves.png).
+# field evaluates, RoboTHOR on 500 val episodes. Why 250k (docs/results/curves/, the learning-curve study): MT's
+# val SR is 38 % there and flattens at about 80 % from 1M steps on; Baseline, IT+ST and DOA only begin to separate
+# after 1M (val SR 5-11 % at 250k, 11-17 % at 500k, 24-38 % at 1.5M). The 60-minute cap allows at most about 500k
+# for these 31 trained runs (250k took 29 min), which would not reach that region either, so the budget keeps
+# 250k with room for the machine's speed drift; the study's own report checks the main comparison at 1.5-2M.
 description: the paper's protocol at a 30-minute 2-CPU budget (small model, 250k steps a run; 3 seeds for Random/Baseline/DOA/MT on iTHOR, 2 for the rest)
 seeds: [0, 1, 2]
 seed_counts: {it_st: 2, it_st_nt: 2, it_st_nt_et: 2, no_mtc: 2, no_rma: 2, rma_all: 2, mt_zs_18_4: 2,
