@@ -12,7 +12,9 @@ mkdir -p "$out"
 run() {  # NAME DATA ARGS...: train into $out/NAME and evaluate it on val
   local name=$1 d=$2; shift 2
   [ -f "$out/$name/eval.json" ] && return 0
-  mtnav train "$@" data="$d" threads=1 progress=false --run-dir "$out/$name"
+  # the quick preset as it was for this study (500k steps): it now trains 2M; later arguments still override
+  mtnav train "$1" total_steps=500000 val_interval=100000 val_episodes=25 ckpt_interval=50000 "${@:2}" \
+    data="$d" threads=1 progress=false --run-dir "$out/$name"
   mtnav eval --agent "$out/$name/checkpoints/best.pt" --data "$d" --split val --episodes 250 --threads 1 \
     --out "$out/$name/eval.json"
 }

@@ -1,7 +1,8 @@
 #!/usr/bin/env bash
 # Issue #12's learning check: the quick preset trained eager (compile=off, the earlier code path) and compiled
 # (compile=on, what `auto` picks for it), 2 seeds each, same env steps; each run's best-on-val checkpoint is then
-# evaluated on the first 250 val episodes of each room type (1,000). Two runs at a time, one thread each.
+# evaluated on the first 250 val episodes of each room type (1,000). Two runs at a time, one thread each. The
+# quick preset as it was then (500k steps, validated on 100 episodes every 100k): it now trains 2M steps.
 #   bash benchmarks/speed_learning.sh [OUT]     (OUT defaults to runs/speed)
 set -euo pipefail
 out=${1:-runs/speed}
@@ -11,7 +12,8 @@ mkdir -p "$out"
 run() {  # NAME ARGS...: train into $out/NAME and evaluate it on val
   local name=$1; shift
   [ -f "$out/$name/eval.json" ] && return 0
-  mtnav train quick "$@" data="$data" threads=1 progress=false --run-dir "$out/$name" > "$out/$name.log" 2>&1
+  mtnav train quick total_steps=500000 val_interval=100000 val_episodes=25 ckpt_interval=50000 "$@" \
+    data="$data" threads=1 progress=false --run-dir "$out/$name" > "$out/$name.log" 2>&1
   mtnav eval --agent "$out/$name/checkpoints/best.pt" --data "$data" --split val --episodes 250 --threads 1 \
     --out "$out/$name/eval.json" >> "$out/$name.log" 2>&1
 }
