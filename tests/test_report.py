@@ -93,6 +93,10 @@ def test_the_report_pipeline_end_to_end(tiny) -> None:
     assert claims["MT > DOA in SR (iTHOR)"]["verdict"] == "missing"
     assert report["info"]["platform"]["torch"] == torch.__version__
     assert "## The paper's claims, checked" in (out / "report.md").read_text()
+    # the runs' own training time, summed from their summaries (what a report that reuses its runs cost)
+    seconds = sum(json.loads((out / "runs" / e / "seed0" / "metrics" / "summary.json").read_text())["seconds"]
+                  for e in ("mt", "mt_zs_18_4"))
+    assert report["info"]["train_minutes"] == pytest.approx(seconds / 60) and seconds > 0
 
 
 def test_figure_6_from_the_recorded_episode(tiny) -> None:

@@ -98,6 +98,20 @@ def platform_record() -> dict[str, Any]:
     return platform_info()
 
 
+def train_minutes(budget: Budget, out: Path) -> float:
+    """Minutes of training over every run of the budget, from each run's ``metrics/summary.json`` (``seconds``):
+    what a report that reused its runs cost to make, beside the minutes its own invocation took."""
+    total = 0.0
+    for name in budget.experiments:
+        for seed in budget.seeds_of(name):
+            summary = run_dir(out, Job(name, seed)) / "metrics" / "summary.json"
+            try:
+                total += float(json.loads(summary.read_text()).get("seconds", 0.0))
+            except (OSError, ValueError, TypeError, AttributeError):
+                continue  # untrained (Random) or unreadable: nothing to add
+    return total / 60.0
+
+
 def retitled(tables: list[Table], budget: Budget) -> list[Table]:
     """The tables titled with the split this budget evaluates (the paper's own are iTHOR test and RoboTHOR val):
     a budget that evaluates iTHOR on val must not print "iTHOR test" above its numbers."""
@@ -164,7 +178,11 @@ def render(budget: Budget, out: Path, tables: list[Table], figures_written: list
            failures: list[str], info: dict[str, Any]) -> str:
     lines = [f"# mtnav report `{budget.name}`", "", f"_{budget.description}_", "",
              f"Made by `mtnav report {budget.name}` on {info['date']} in {info['seconds'] / 60:.1f} min; "
-             f"hardware: {info['hardware']}.", ""]
+             f"hardware: {info['hardware']}."]
+    if info.get("train_minutes"):
+        lines.append(f"The runs' own training took {info['train_minutes']:.1f} min of job time ({budget.jobs} jobs "
+                     "side by side; runs reused from an earlier invocation count with the time they took then).")
+    lines.append("")
     if missing or failures:
         lines += ["**PARTIAL REPORT** — these evaluations are missing:", ""]
         lines += [f"- {m}" for m in missing] + [f"- failed: {f}" for f in failures] + [""]
@@ -252,7 +270,8 @@ def write_report(run: BudgetRun, t0: float | None = None) -> ReportResult:
     info = {"date": time.strftime("%Y-%m-%d %H:%M"), "seconds": time.perf_counter() - t0, "hardware": hardware(),
             "platform": platform_record(), "claims": claims,
             "fingerprints": run.fingerprints, "phases": phases, "embeddings": run.embeddings,
-            "left_out": run.left_out, "curves": curves, "curve_levels": levels}
+            "left_out": run.left_out, "curves": curves, "curve_levels": levels,
+            "train_minutes": train_minutes(budget, out)}
     text = render(budget, out, tables, figs, missing, failures, info)
     stem = "report" if complete else "report.partial"
     if complete:  # a complete report supersedes an earlier partial one
