@@ -61,25 +61,8 @@ def curve(folders: Sequence[Path], metric: str = "success") -> dict[str, list]:
 def learning_curves(path: str | Path, runs: Mapping[str, Sequence[Path]], metric: str = "success",
                     title: str | None = None) -> tuple[Path | None, dict[str, dict[str, list]]]:
     """One line per label (mean over its runs) with a band for the min–max over seeds; the PNG and the data."""
-    data = {label: curve(folders, metric) for label, folders in runs.items()}
-    fig, ax = plt.subplots(figsize=(6.4, 3.6), dpi=110)
-    drawn = 0
-    for label, c in sorted(data.items()):
-        if not c["steps"]:
-            continue
-        line, = ax.plot(c["steps"], c["mean"], marker="o", ms=3, lw=1, label=f"{label} ({c['seeds']} seeds)")
-        if c["seeds"] > 1:
-            ax.fill_between(c["steps"], c["low"], c["high"], color=line.get_color(), alpha=0.15, lw=0)
-        drawn += 1
-    if not drawn:
-        plt.close(fig)
-        return None, data
-    ax.set_xlabel("environment steps", fontsize=8)
-    ax.set_ylabel(f"val {'SR' if metric == 'success' else metric.upper()} (%)", fontsize=8)
-    ax.set_title(title or "Validation during training (mean; band: min-max over seeds)", fontsize=9)
-    ax.legend(fontsize=6, ncol=2)
-    fig.tight_layout()
-    return save_png(fig, path), data
+    png, data = curve_panels(path, runs, (metric,), title=title)
+    return png, data[metric]
 
 
 METRIC_NAMES = {"success": "SR", "spl": "SPL"}
