@@ -159,3 +159,19 @@ def test_paper_and_quick_presets_share_the_studied_schedule():
     assert train_config("paper").total_episodes == 3_000_000 and train_config("paper").model_config().size == "paper"
     a3c = train_config("paper", ["trainer=a3c", "lr=1e-4", "adam_eps=1e-3", "amsgrad=true"])  # the paper's own
     assert a3c.trainer == "a3c" and a3c.lr == 1e-4
+
+
+def test_only_rank_0_reports_the_run(monkeypatch, capsys, test_dataset) -> None:
+    """Under torchrun every rank returns from training; only rank 0, which validated and wrote the checkpoint,
+    prints the result (another rank's 'val SR 0.0, checkpoint None' would read as a failed run)."""
+    from mtnav.cli.main import main
+
+    result = {"steps": 80, "episodes": 3, "seconds": 1.0, "checkpoint": "c.pt", "run_dir": "r",
+              "val": {"success": 0.5, "spl": 0.25}}
+    monkeypatch.setattr("mtnav.train.run.train", lambda *a, **k: result)
+    monkeypatch.setenv("RANK", "1")
+    assert main(["train", "quick", f"data={test_dataset}", "total_steps=80"]) == 0
+    assert capsys.readouterr().out == ""
+    monkeypatch.setenv("RANK", "0")
+    assert main(["train", "quick", f"data={test_dataset}", "total_steps=80"]) == 0
+    assert "val SR 50.0 SPL 25.0; checkpoint c.pt" in capsys.readouterr().out

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
 
 from mtnav.train.config import train_preset_names  # torch-free
 
@@ -31,6 +32,8 @@ def run(args: argparse.Namespace) -> int:
     if model_changes:  # on --resume, a model option that differs from the run's is refused
         changed["model_overrides"] = cfg.model_overrides
     result = train(cfg, args.run_dir, resume=args.resume, changed=changed)
+    if int(os.environ.get("RANK", "0")) != 0:  # under torchrun rank 0 alone validates, writes and reports
+        return 0
     val = result.get("val") or {}
     print(f"trained {result['steps']} steps, {result['episodes']} episodes in {result['seconds']:.0f} s; "
           f"val SR {100 * (val.get('success') or 0):.1f} SPL {100 * (val.get('spl') or 0):.1f}; "
