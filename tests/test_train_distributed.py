@@ -41,3 +41,20 @@ def test_two_gloo_ranks_keep_identical_replicas(test_dataset, tmp_path):
     assert r0["steps"] == r1["steps"] == 240  # 2 ranks x 4 envs x 10 steps per update, counted globally
     assert r0["episodes"] == r1["episodes"] > 0
     assert r0["checkpoint"] and Path(r0["checkpoint"]).is_file() and r1["checkpoint"] is None  # rank 0 writes
+
+
+def test_procs_starts_its_own_ranks(test_dataset, tmp_path, capsys):
+    """``mtnav train --procs 2`` relaunches itself under torchrun: one run folder, updates of 2 ranks' envs."""
+    from mtnav.cli.main import main
+
+    run = tmp_path / "run"
+    tiny = [f"data={test_dataset}", "num_envs=4", "rollout=10", "total_steps=240", "val_episodes=2", "val_envs=2",
+            "progress=false", "lstm_hidden=32", "fusion_channels=4"]
+    assert main(["train", "quick", *tiny, "--procs", "2", "--run-dir", str(run)]) == 0
+    summary = json.loads((run / "metrics" / "summary.json").read_text())
+    assert summary["steps"] == 240 and (run / "checkpoints" / "best.pt").is_file()
+    first = json.loads((run / "metrics" / "train.jsonl").read_text().splitlines()[0])
+    assert first["step"] == 2 * 4 * 10  # one update: 10 steps of 4 envs on each of the 2 ranks
+    capsys.readouterr()
+    assert main(["train", "quick", *tiny, "trainer=a3c", "--procs", "2"]) != 0
+    assert "--procs is for the batched trainers" in capsys.readouterr().err

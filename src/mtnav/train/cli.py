@@ -1,4 +1,4 @@
-"""``mtnav train PRESET [--run-dir DIR] [--resume] [key=value ...]``."""
+"""``mtnav train PRESET [--run-dir DIR] [--resume] [--procs N] [key=value ...]``."""
 
 from __future__ import annotations
 
@@ -20,14 +20,40 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--run-dir", default=None, metavar="DIR", help="the run folder (default: runs/<name>/<time>)")
     p.add_argument("--resume", action="store_true",
                    help="continue the run in --run-dir (default: the newest run of this name) from its last checkpoint")
+    p.add_argument("--procs", type=int, default=1, metavar="N",
+                   help="train as N ranks on this machine (torchrun --standalone), one thread each unless threads= "
+                        "is given: on a CPU two one-thread ranks train faster than one two-thread process (1.5x "
+                        "on 2 cores); an update then averages N x num_envs environments (default: 1)")
     p.set_defaults(func=run)
 
 
+def launch_ranks(args: argparse.Namespace) -> int:
+    """``mtnav train`` again under ``torch.distributed.run`` with ``args.procs`` ranks on this machine."""
+    import subprocess
+    import sys
+
+    overrides = list(args.overrides)
+    if not any(o.startswith("threads=") for o in overrides):
+        overrides.append("threads=1")
+    cmd = [sys.executable, "-m", "torch.distributed.run", "--standalone", f"--nproc_per_node={args.procs}",
+           "-m", "mtnav.cli.main", "train", args.preset, *overrides]
+    cmd += ["--run-dir", str(args.run_dir)] if args.run_dir else []
+    cmd += ["--resume"] if args.resume else []
+    return subprocess.run(cmd, env={**os.environ, "OMP_NUM_THREADS": "1"}, check=False).returncode
+
+
 def run(args: argparse.Namespace) -> int:
-    from mtnav.train.config import split_overrides, train_config
+    from mtnav.train.config import TrainConfigError, split_overrides, train_config
     from mtnav.train.run import train
 
     cfg = train_config(args.preset, args.overrides)
+    if args.procs < 1:
+        raise TrainConfigError(f"--procs must be >= 1, got {args.procs}")
+    if args.procs > 1 and "WORLD_SIZE" not in os.environ:
+        if cfg.trainer == "a3c":
+            raise TrainConfigError("--procs is for the batched trainers (a2c, ppo); trainer=a3c has its own "
+                                   "worker processes (workers=N)")
+        return launch_ranks(args)
     changed, model_changes = split_overrides(args.overrides)
     if model_changes:  # on --resume, a model option that differs from the run's is refused
         changed["model_overrides"] = cfg.model_overrides
