@@ -52,7 +52,8 @@ def synthetic_results(experiment: str, seed: int, episodes: int = 48) -> dict:
             "nsnpl": float(rng.uniform(0, 1)) if seen else None, "rep": float(rng.uniform(0, 0.5)),
             "rep_path": float(rng.uniform(0, 0.5)), "cp": float(rng.uniform(0, 0.5)), "best_length": best,
         })
-    return {"format": "mtnav-eval", "agent": experiment, "split": "test", "evaluated": episodes, "episodes": eps,
+    split = "val" if experiment.startswith("robothor_") else "test"  # the splits the paper reports
+    return {"format": "mtnav-eval", "agent": experiment, "split": split, "evaluated": episodes, "episodes": eps,
             **aggregate(eps)}
 
 
@@ -291,17 +292,17 @@ def test_every_cell_carries_the_interval_of_its_episodes(evals, tables) -> None:
     assert "[" in table_markdown(all_tables(evals, {})[0])  # rendered beside mean ± std
 
 
-def test_tables_are_titled_with_the_split_the_budget_evaluates(tmp_path, evals) -> None:
-    from mtnav.report.build import retitled
+def test_tables_are_titled_with_the_split_the_evaluations_ran_on(evals) -> None:
+    import copy
 
-    budget = tmp_path / "b.yaml"
-    budget.write_text("seeds: [0]\ndatasets: {ithor: {path: d, split: val}}\ntrain: {preset: quick}\n"
-                      "experiments: [mt]\nfigure_experiment: mt\n")
-    tables = retitled(all_tables(evals, {}), load_budget(str(budget)))
+    on_val = copy.deepcopy(evals)
+    for e, runs in on_val.items():
+        for r in runs:
+            if not e.startswith("robothor_"):
+                r["split"] = "val"
+    tables = all_tables(on_val, {})
     t7 = next(t for t in tables if t.key == "table7")
     assert t7.title == "Table 7 — comparison on iTHOR val" and "paper's rows are its iTHOR test" in t7.notes[-1]
     assert all("iTHOR test" not in t.title for t in tables)
-    assert any("RoboTHOR val" in t.title for t in tables)  # RoboTHOR is not in this budget: its title stays
-    budget.write_text(budget.read_text().replace("split: val", "split: test"))
-    assert [t.title for t in retitled(all_tables(evals, {}), load_budget(str(budget)))] == \
-        [t.title for t in all_tables(evals, {})]
+    assert any("RoboTHOR val" in t.title for t in tables)  # RoboTHOR was evaluated on val, as the paper: it stays
+    assert not any("Evaluated on" in n for t in all_tables(evals, {}) for n in t.notes)  # the paper's splits

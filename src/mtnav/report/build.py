@@ -112,20 +112,6 @@ def train_minutes(budget: Budget, out: Path) -> float:
     return total / 60.0
 
 
-def retitled(tables: list[Table], budget: Budget) -> list[Table]:
-    """The tables titled with the split this budget evaluates (the paper's own are iTHOR test and RoboTHOR val):
-    a budget that evaluates iTHOR on val must not print "iTHOR test" above its numbers."""
-    splits = {name: spec.split for name, spec in budget.datasets.items()}
-    for t in tables:
-        for name, paper_split, label in (("ithor", "test", "iTHOR"), ("robothor", "val", "RoboTHOR")):
-            split = splits.get(name, paper_split)
-            if split != paper_split and f"{label} {paper_split}" in t.title:
-                t.title = t.title.replace(f"{label} {paper_split}", f"{label} {split}")
-                t.notes.append(f"_Evaluated on {label} {split}; the paper's rows are its {label} {paper_split} "
-                               "figures._")
-    return tables
-
-
 def curve_levels(budget: Budget, evals: dict[str, list[dict[str, Any]]]) -> dict[str, dict[str, float]]:
     """The evaluated SR and SPL of each experiment that does not train (Random), mean over its seeds, when it
     was evaluated on val: the level the validation curves are read against (a test figure would mix splits)."""
@@ -242,7 +228,7 @@ def write_report(run: BudgetRun, t0: float | None = None) -> ReportResult:
     evals, missing_by_exp = load_evals(budget, out, skip=run.left_out)
     missing = [f"{e} {s}" for e, seeds in missing_by_exp.items() for s in seeds]
     failures = list(run.failures)
-    tables = retitled(all_tables(evals, missing_by_exp), budget)
+    tables = all_tables(evals, missing_by_exp)
     complete = not missing and not failures and not run.only
     recorded = phases = None  # the recorded evaluation behind Figure 6 and the phase summary, read once
     rec = recorded_path(out, Job(budget.figure_experiment, budget.seeds[0]))

@@ -280,8 +280,24 @@ def per_room(evals: Evals, missing: dict[str, list[str]]) -> Table:
                  rows, lead=["Method", "Room"])
 
 
+def titled_by_split(tables: list[Table], evals: Evals) -> list[Table]:
+    """Titles that name the split the evaluations were run on. The paper's own are iTHOR test and RoboTHOR val,
+    and a report that evaluates iTHOR on val must not print "iTHOR test" above its numbers."""
+    for robothor, paper_split, label in ((False, "test", "iTHOR"), (True, "val", "RoboTHOR")):
+        splits = {r.get("split") for e, runs in evals.items() if e.startswith("robothor_") == robothor for r in runs}
+        if len(splits) != 1 or None in splits or paper_split in splits:
+            continue  # the paper's split, none, or a mix: the title stays as the paper's
+        split = splits.pop()
+        for t in tables:
+            if f"{label} {paper_split}" in t.title:
+                t.title = t.title.replace(f"{label} {paper_split}", f"{label} {split}")
+                t.notes.append(f"_Evaluated on {label} {split}; the paper's rows are its {label} {paper_split} "
+                               "figures._")
+    return tables
+
+
 def all_tables(evals: Evals, missing: dict[str, list[str]]) -> list[Table]:
-    """Every table whose experiments the results hold, in the paper's order."""
+    """Every table whose experiments the results hold, in the paper's order, titled with their split."""
     have = set(evals) | set(missing)
     out: list[Table] = []
     if {"baseline", "it_st", "it_st_nt", "it_st_nt_et", "mt"} <= have:
@@ -303,4 +319,4 @@ def all_tables(evals: Evals, missing: dict[str, list[str]]) -> list[Table]:
             out.append(per_target(evals, missing, exp))
     if {"doa", "mt"} <= have:
         out.append(per_room(evals, missing))
-    return out
+    return titled_by_split(out, evals)
