@@ -1,6 +1,6 @@
 """Where the policy step's time goes, module by module (issue #12): each thinking, MTC + fusion, the LSTM and heads.
 
-    python benchmarks/profile_modules.py DATA [PRESET] [BATCH ...] [--compile]   e.g. data/ithor quick 32 640
+    python benchmarks/profile_modules.py DATA [PRESET] [BATCH ...] [--compile] [--bf16]   e.g. data/ithor quick 32 640
 
 For every module: milliseconds of a forward without autograd and of a forward + backward, eager and (``--compile``)
 ``torch.compile``-d, and the time per sample, on one thread, on real observations (the training env's, after
@@ -77,7 +77,8 @@ def backward_of(fn: Callable) -> Callable:
 
 def main(argv: list[str]) -> None:
     compile_too = "--compile" in argv
-    args = [a for a in argv if a != "--compile"]
+    bf16 = "--bf16" in argv  # under CPU autocast to bfloat16, as the paper preset trains
+    args = [a for a in argv if a not in ("--compile", "--bf16")]
     data = args[0] if args else "data/ithor"
     preset = args[1] if len(args) > 1 else "quick"
     batches = [int(b) for b in args[2:]] or [32, 640]
@@ -89,15 +90,17 @@ def main(argv: list[str]) -> None:
         obs = real_observation(cfg, b, list(model.required_inputs))
         hidden, mask = model.initial_state(b), torch.ones(b)
         for name, fn in parts(model, obs, hidden, mask).items():
-            with torch.no_grad():
-                rows.setdefault(name, {})[f"fwd {b}"] = timed(fn)
-            rows[name][f"f+b {b}"] = timed(backward_of(fn))
+            # one autocast region around all calls, as the trainer's rollout: each weight is cast to bf16 once
+            with torch.autocast("cpu", dtype=torch.bfloat16, enabled=bf16):
+                with torch.no_grad():
+                    rows.setdefault(name, {})[f"fwd {b}"] = timed(fn)
+                rows[name][f"f+b {b}"] = timed(backward_of(fn))
             if compile_too and b == batches[0]:
                 torch._dynamo.reset()
                 cfn = torch.compile(fn, dynamic=False)
                 rows[name][f"f+b {b} compiled"] = timed(backward_of(cfn))
     cols = list(next(iter(rows.values())))
-    print(f"{preset} model, 1 thread, ms per call (best of 3); µs per sample in brackets")
+    print(f"{preset} model{' (bf16 autocast)' if bf16 else ''}, 1 thread, ms per call (best of 3); µs per sample in brackets")
     print(f"{'part':14s}" + "".join(f"{c:>22s}" for c in cols))
     for name, r in rows.items():
         cells = []

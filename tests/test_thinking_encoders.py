@@ -32,6 +32,18 @@ def test_pointwise_conv_equals_a_1x1_convolution() -> None:
     x = torch.randn(3, 512, 7, 7)
     reference = F.conv2d(x, conv.weight[:, :, None, None], conv.bias)
     assert torch.allclose(conv(x), reference, atol=1e-5)
+    # the compact store's cell-major (channels-last) maps take the one-matmul path: same values, output
+    # channels-last too (what the fusion's cell-major concatenation reads without a copy)
+    cl = x.contiguous(memory_format=torch.channels_last)
+    out = conv(cl)
+    assert out.shape == (3, 16, 7, 7) and out.is_contiguous(memory_format=torch.channels_last)
+    assert torch.allclose(out, reference, atol=1e-5)
+    x.requires_grad_(True)
+    cl = x.detach().contiguous(memory_format=torch.channels_last).requires_grad_(True)
+    g = torch.randn(3, 16, 7, 7)
+    (dw_c, dx_c) = torch.autograd.grad(conv(x), (conv.weight, x), g)
+    (dw_l, dx_l) = torch.autograd.grad(conv(cl), (conv.weight, cl), g)
+    assert torch.allclose(dw_c, dw_l, rtol=1e-4, atol=1e-4) and torch.allclose(dx_c, dx_l, atol=1e-5)
 
 
 def test_intuition_is_relu_of_the_pointwise_conv() -> None:

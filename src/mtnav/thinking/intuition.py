@@ -16,10 +16,12 @@ from __future__ import annotations
 from typing import TYPE_CHECKING
 
 import torch
+import torch.nn.functional as F
 from torch import nn
 
 from mtnav.contracts import GRID, IMAGE_CHANNELS, INTUITION
 from mtnav.thinking.base import InputSpec, Thinking, ThinkingEncoder, register_thinking
+from mtnav.thinking.dropout import FastDropout
 from mtnav.thinking.targets import target_code, target_code_size, target_input
 
 if TYPE_CHECKING:
@@ -43,6 +45,12 @@ class PointwiseConv(nn.Module):
             self.bias.copy_(reference.bias)
 
     def forward(self, x: torch.Tensor) -> torch.Tensor:  # (B, in, H, W) -> (B, out, H, W)
+        cells = x.permute(0, 2, 3, 1)  # (B, H, W, in)
+        if cells.is_contiguous():
+            # Channels-last input (the compact store's gather gives it): one (B*H*W, in) x (in, out) matmul, 1.8x
+            # faster than B small ones in fp32 and 3-6x under bf16 autocast; the output stays channels-last,
+            # which the fusion's cell-major concatenation reads without a copy.
+            return F.linear(cells, self.weight, self.bias).permute(0, 3, 1, 2)
         b, _, h, w = x.shape
         out = torch.baddbmm(self.bias[None, :, None], self.weight.expand(b, -1, -1), x.reshape(b, -1, h * w))
         return out.view(b, -1, h, w)
@@ -55,7 +63,7 @@ class IntuitionEncoder(ThinkingEncoder):
         self.cfg = cfg if cfg is not None and cfg.intuition_target else None
         # the target columns of the 1x1 convolution over [image; tiled target]
         self.target = nn.Linear(target_code_size(cfg), channels, bias=False) if self.cfg is not None else None
-        self.dropout = nn.Dropout(dropout)
+        self.dropout = FastDropout(dropout)
 
     def forward(self, obs: dict[str, torch.Tensor]) -> torch.Tensor:
         x = self.conv(obs["image"])

@@ -31,6 +31,7 @@ from torch import nn
 
 from mtnav.contracts import NAVIGATION, TOMG_WIDTH
 from mtnav.thinking.base import InputSpec, Thinking, ThinkingEncoder, memory_inputs, register_thinking, tile
+from mtnav.thinking.dropout import FastDropout
 from mtnav.thinking.geometry import egocentric_xz, masked_softmax, relative_angles, valid_mask, zero_padding
 from mtnav.thinking.targets import target_code, target_code_size, target_input
 
@@ -80,7 +81,7 @@ class NavigationEncoder(ThinkingEncoder):
             nn.Linear(target_code_size(cfg), cfg.target_hidden), nn.ReLU(),
             nn.Linear(cfg.target_hidden, cfg.navigation_channels), nn.Sigmoid(),
         )
-        self.dropout = nn.Dropout(cfg.dropout)
+        self.dropout = FastDropout(cfg.dropout)
 
     def node_weights(self, nodes: torch.Tensor, mask: torch.Tensor) -> torch.Tensor:
         """``H`` ``(B, D_n)``: an attention over the valid sightings, or their raw scores (``tamsa_norm``)."""

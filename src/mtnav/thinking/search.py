@@ -44,6 +44,7 @@ from mtnav.contracts import (
     CONFIDENCE_COLUMN, GRID, IMAGE_CHANNELS, OBJECT_ROW_DIM, SEARCH, TARGET_INDICATOR_COLUMN,
 )
 from mtnav.thinking.base import InputSpec, Thinking, ThinkingEncoder, register_thinking
+from mtnav.thinking.dropout import FastDropout
 from mtnav.thinking.targets import target_code, target_code_size, target_input
 
 if TYPE_CHECKING:
@@ -115,7 +116,7 @@ class SearchEncoder(ThinkingEncoder):
         self.cfg = cfg
         self.object_map = nn.Linear(OBJECT_ROW_DIM, GRID * GRID)  # W^ST: one object row -> one 7x7 channel
         self.attention = DirectedObjectAttention(cfg)
-        self.dropout = nn.Dropout(cfg.dropout)
+        self.dropout = FastDropout(cfg.dropout)
 
     def forward(self, obs: dict[str, torch.Tensor]) -> torch.Tensor:
         objects = obs["objects"]
