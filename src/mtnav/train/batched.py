@@ -284,6 +284,7 @@ class BatchedTrainer:
                 dist.barrier()  # the other ranks wait for rank 0's validation and checkpoint
         finally:
             self.book.close()
+            self.env.close()  # env worker processes, if any
         return self.book.finish({"steps": self.steps, "episodes": self.episodes, "updates": self.updates,
                                  "seconds": time.perf_counter() - t0, "val": final_val, "compiled": self.step.compiled,
                                  "param_digest": self.param_digest()})

@@ -84,7 +84,7 @@ def bench_batched(data: str, seconds: float, overrides: list[str], preset: str =
             "flops_per_step": round(flops), "matmul_gflops": round(peak / 1e9, 1),
             "bound_steps_per_s": round(peak / flops, 1), "fraction_of_bound": round(rate * flops / peak, 4),
             "precision": "bf16" if trainer.bf16 else "fp32",
-            "scenes_loaded": len(trainer.env.bank.names) + len(validator.env.bank.names), "threads": cfg.threads or default_threads()}
+            "scenes_loaded": len(trainer.scenes) + len(validator.env.bank.names), "threads": cfg.threads or default_threads()}
 
 
 def _steady_rate(trainer: Any, seconds: float) -> float:

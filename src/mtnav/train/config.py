@@ -88,6 +88,7 @@ class TrainConfig:
     # (a run is bit-for-bit a function of its config only at a fixed thread count: give threads=N to rerun exactly)
     precision: str = "fp32"  # batched: fp32 | bf16 autocast (bf16 matmuls, fp32 weights) | auto (bf16 where fast)
     compile: str = "auto"  # batched: torch.compile the policy step: off | on | auto (runs >= 200k steps)
+    env_workers: int = 0  # batched: step the training envs in K worker processes (0: in this process)
 
     def __post_init__(self) -> None:
         self.validate()
@@ -107,6 +108,9 @@ class TrainConfig:
                                    f"{', '.join(COMPILE_MODES)}")
         if self.device not in DEVICES:
             raise TrainConfigError(f"training option 'device' is {self.device!r}; choose one of {', '.join(DEVICES)}")
+        if self.trainer == "a3c" and self.env_workers:
+            raise TrainConfigError("training option 'env_workers' is for the batched trainers (a2c, ppo); A3C's "
+                                   "workers each step their own env")
         if self.trainer == "a3c" and self.device == "cuda":
             raise TrainConfigError("trainer=a3c runs on the CPU (its workers share memory); set device=cpu")
         if not 0 <= self.seed < 2**31:  # numpy's global seed is 0 .. 2**32 - 1, and each rank adds its rank
@@ -115,7 +119,7 @@ class TrainConfig:
                      "keep_last", "log_interval"):
             if getattr(self, name) < 1:
                 raise TrainConfigError(f"training option {name!r} must be >= 1, got {getattr(self, name)}")
-        for name in ("total_steps", "total_episodes", "val_interval", "ckpt_interval", "threads"):
+        for name in ("total_steps", "total_episodes", "val_interval", "ckpt_interval", "threads", "env_workers"):
             if getattr(self, name) < 0:
                 raise TrainConfigError(f"training option {name!r} must be >= 0, got {getattr(self, name)}")
         if self.total_steps == 0 and self.total_episodes == 0:

@@ -13,6 +13,7 @@ training goals among ``seen_goals(split, room)`` and :func:`observation_tensors`
 from __future__ import annotations
 
 import copy
+import functools
 from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
@@ -27,6 +28,7 @@ from mtnav.train.config import TrainConfig
 from mtnav.env.rewards import RewardConfig
 from mtnav.env.scenes import SceneProvider, TaskScene
 from mtnav.env.vector import VectorObjectNavEnv
+from mtnav.env.workers import WorkerVectorEnv
 from mtnav.errors import DataError, MissingFileError
 from mtnav.models.config import ModelConfig
 from mtnav.models.zeroshot import blind_objects
@@ -86,8 +88,22 @@ def train_task(train: TrainConfig, model: ModelConfig) -> TaskConfig:
 
 
 def make_train_env(dataset: OfflineDataset, train: TrainConfig, model: ModelConfig, num_envs: int,
-                   scenes: Sequence[str]) -> VectorObjectNavEnv:
-    """A training vector env paying this model's reward."""
+                   scenes: Sequence[str]) -> VectorObjectNavEnv | WorkerVectorEnv:
+    """A training vector env paying this model's reward: in this process, or with ``env_workers=K`` split over K
+    worker processes (each reopens the dataset at ``train.data``)."""
+    if train.env_workers > 0:
+        factory = functools.partial(_worker_env, train, model, tuple(scenes))
+        return WorkerVectorEnv(factory, num_envs, min(train.env_workers, num_envs))
+    return _local_train_env(dataset, train, model, num_envs, scenes)
+
+
+def _worker_env(train: TrainConfig, model: ModelConfig, scenes: tuple[str, ...], num_envs: int) -> VectorObjectNavEnv:
+    """One env worker's share (module level, so it pickles into a spawned worker)."""
+    return _local_train_env(open_dataset(train.data), train, model, num_envs, scenes)
+
+
+def _local_train_env(dataset: OfflineDataset, train: TrainConfig, model: ModelConfig, num_envs: int,
+                     scenes: Sequence[str]) -> VectorObjectNavEnv:
     provider = SeenGoalsProvider(dataset, model.zs_split) if model.zero_shot else SceneProvider(dataset)
     cfg = train_task(train, model)
     return VectorObjectNavEnv(provider, num_envs, config=cfg, train_scenes=list(scenes),

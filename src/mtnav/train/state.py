@@ -61,22 +61,37 @@ def _np_legacy_state() -> tuple:
 
 # ------------------------------------------------------------------------------------------------ env state
 def env_state(env: Any) -> dict[str, Any]:
-    """A vector env's :meth:`state_dict` with its arrays as tensors (a ``weights_only`` checkpoint holds them)."""
-    state = env.state_dict()
-    for part in ("arrays", "memory"):
-        state[part] = {k: torch.from_numpy(v) for k, v in state[part].items()}
-    return state
+    """A vector env's :meth:`state_dict` with its arrays as tensors (a ``weights_only`` checkpoint holds them);
+    nested states (one per env worker) are converted alike."""
+    return _tensors(env.state_dict())
 
 
 def set_env_state(env: Any, state: dict[str, Any]) -> None:
     """Restore :func:`env_state`; a state that does not fit the env is a :class:`CheckpointError`."""
     try:
-        plain = dict(state)
-        for part in ("arrays", "memory"):
-            plain[part] = {k: v.numpy() if isinstance(v, torch.Tensor) else v for k, v in state[part].items()}
-        env.load_state_dict(plain)
+        env.load_state_dict(_arrays(state))
     except (KeyError, TypeError, ValueError) as e:
         raise CheckpointError(f"the checkpoint's env state does not fit this env: {e}") from None
+
+
+def _tensors(value: Any) -> Any:
+    if isinstance(value, dict):
+        return {k: _tensors(v) for k, v in value.items()}
+    if isinstance(value, list):
+        return [_tensors(v) for v in value]
+    if isinstance(value, np.ndarray) and value.dtype != object:
+        return torch.from_numpy(value)
+    return value
+
+
+def _arrays(value: Any) -> Any:
+    if isinstance(value, dict):
+        return {k: _arrays(v) for k, v in value.items()}
+    if isinstance(value, list):
+        return [_arrays(v) for v in value]
+    if isinstance(value, torch.Tensor):
+        return value.numpy()
+    return value
 
 
 # ------------------------------------------------------------------------------------------------ files
