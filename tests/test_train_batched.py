@@ -163,3 +163,22 @@ def test_resume_falls_back_to_the_newest_intact_checkpoint(test_dataset, tmp_pat
     names = sorted(p.name for p in (run / "checkpoints").iterdir())
     assert names == ["best.pt", "ckpt-000000000160.pt", "ckpt-000000000320.pt", "ckpt-000000000320.pt.broken"]
     assert _steps(run / "metrics" / "train.jsonl") == [80, 160, 240, 320]
+
+
+def test_the_fused_adam_step_equals_the_plain_one(test_dataset):
+    """The batched trainer's Adam is fused (one kernel a parameter); its update is the plain Adam's to rounding."""
+    t = BatchedTrainer(_cfg(test_dataset, "total_steps=160", "amsgrad=true"))
+    assert t.optimizer.param_groups[0]["fused"]
+    params = list(t.policy.parameters())
+    twin = [p.detach().clone().requires_grad_(True) for p in params]
+    plain = torch.optim.Adam(twin, lr=t.cfg.lr, eps=t.cfg.adam_eps, amsgrad=True)
+    for _ in range(3):
+        t.collect()
+        t.update()
+        for q, p in zip(twin, params):
+            q.grad = None if p.grad is None else p.grad.clone()  # the (clipped) gradient the trainer applied
+        plain.step()
+        for q, p in zip(twin, params):
+            torch.testing.assert_close(q.detach(), p.detach(), rtol=1e-5, atol=1e-6)
+            with torch.no_grad():
+                q.copy_(p)  # the next update starts both from the same weights

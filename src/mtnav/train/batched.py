@@ -87,7 +87,10 @@ class BatchedTrainer:
             with torch.no_grad():
                 for tensor in [*self.policy.parameters(), *self.policy.buffers()]:
                     dist.broadcast(tensor, src=0)
-        self.optimizer = torch.optim.Adam(self.policy.parameters(), lr=cfg.lr, eps=cfg.adam_eps, amsgrad=cfg.amsgrad)
+        # fused: one pass over each parameter instead of six (the paper-size model's 10M parameters: about 16 ms a
+        # step against 88 on one core); the same update to float rounding (tests/test_train_batched.py)
+        self.optimizer = torch.optim.Adam(self.policy.parameters(), lr=cfg.lr, eps=cfg.adam_eps, amsgrad=cfg.amsgrad,
+                                          fused=self.device.type in ("cpu", "cuda"))
         self.keys = list(self.policy.required_inputs)
         # the rollout's policy step, eager or compiled (a compiled step differentiates its graph whole: no tape)
         self.step = PolicyStep(self.policy, wants_compile(cfg.compile, cfg.total_steps, self.device, self.bf16))
