@@ -84,23 +84,30 @@ def test_nan_loss_stops_without_writing_a_checkpoint(test_dataset, tmp_path, mon
     assert checkpoint_files(tmp_path / "nan" / "checkpoints") == []
 
 
-def test_a2c_gradient_is_the_same_with_the_input_tape(test_dataset, monkeypatch):
-    """The kept-graph A2C batches the LSTM's first-layer backward over the rollout; the gradient must not change."""
+@pytest.mark.parametrize("layers", [1, 2])
+def test_a2c_gradient_is_the_same_with_the_input_tape(test_dataset, monkeypatch, layers):
+    """The kept-graph A2C batches the LSTM's first-layer backward over the rollout, and defers every other LSTM
+    weight's gradient (W_hh of each layer, W_ih of the second) to one matmul; the gradient must not change."""
     import mtnav.train.batched as batched
 
     def grads(tape_on: bool) -> list[torch.Tensor]:
         if not tape_on:
             monkeypatch.setattr(batched, "InputTape", lambda cell: None)
-        t = BatchedTrainer(_cfg(test_dataset, "trainer=a2c", "total_steps=80", "dropout=0.3"))
-        t.collect()
-        assert (t._tape is not None) == tape_on
-        t.update()
-        assert t.policy.lstm.tape is None and t._tape is None
-        return [p.grad.clone() for p in t.policy.parameters()]
+        t = BatchedTrainer(_cfg(test_dataset, "trainer=a2c", "total_steps=80", "dropout=0.3",
+                                f"lstm_layers={layers}"))
+        out = []
+        for _ in range(2):  # the second rollout starts from a nonzero hidden state: its first step counts too
+            t.collect()
+            assert (t._tape is not None) == tape_on
+            t.update()
+            assert t.policy.lstm.tape is None and t._tape is None
+            out.append([p.grad.clone() for p in t.policy.parameters()])
+        return out
 
     taped = grads(True)
     plain = grads(False)
-    assert all(torch.allclose(a, b, rtol=1e-4, atol=1e-6) for a, b in zip(taped, plain))
+    for a_step, b_step in zip(taped, plain):
+        assert all(torch.allclose(a, b, rtol=1e-4, atol=1e-6) for a, b in zip(a_step, b_step))
 
 
 def test_bf16_autocast_follows_the_fp32_gradient(test_dataset):

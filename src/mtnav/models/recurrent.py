@@ -9,6 +9,12 @@ layer's input projection ``x @ W_ih`` (3136 -> 4 x 512, most of the model's weig
 forward, but its backward (``dW_ih``, ``dx``) runs once over all ``T * B`` rows of the rollout, which on CPU is
 markedly faster than ``T`` small matmuls plus ``T`` accumulations of a 25 MB gradient. Outputs are unchanged (on
 CPU bit for bit: the taped cell runs ATen's CPU cell operations in their order); gradients only sum in another order.
+
+The tape defers the other LSTM weights' gradients too (every layer's ``W_hh``, the upper layers' ``W_ih``): their
+projections run through :class:`_DeferredWeightLinear`, whose backward returns only the input's gradient (the
+recurrence needs it at once) and keeps ``(x, dy)``; :meth:`InputTape.backward` then forms ``dW = dY^T X`` in one
+matmul over the rollout. Step by step, autograd would run ``T`` small weight-gradient matmuls per weight and
+accumulate ``T`` copies of each 2048 x 512 gradient: about a third of the paper-size model's update.
 """
 
 from __future__ import annotations
@@ -33,6 +39,23 @@ class InputTape:
         self.cell = cell
         self.inputs: list[torch.Tensor] = []
         self.leaves: list[torch.Tensor] = []
+        # deferred weights: parameter -> (its bias, the rollout's (x, dy) pairs); the low-precision weight copies
+        self.deferred: dict[nn.Parameter, tuple[torch.Tensor, list[tuple[torch.Tensor, torch.Tensor]]]] = {}
+        self._low: dict[nn.Parameter, torch.Tensor] = {}
+
+    def linear(self, x: torch.Tensor, weight: nn.Parameter, bias: torch.Tensor) -> torch.Tensor:
+        """``x @ weight^T + bias`` whose weight and bias gradients wait for :meth:`backward` (autograd gives
+        ``x`` its gradient as usual). Under autocast the weight is cast once per rollout, as autocast caches it."""
+        if not torch.is_grad_enabled():
+            return F.linear(x, weight, bias)
+        low = self._low.get(weight)
+        if low is None:
+            dtype = torch.get_autocast_dtype(x.device.type) if torch.is_autocast_enabled(x.device.type) else weight.dtype
+            # a leaf that asks for a gradient (and never gets one): so the backward runs even for a step whose
+            # input does not require one (the rollout's first hidden state), and its dy is kept
+            low = self._low[weight] = weight.detach().to(dtype).requires_grad_(True)
+        pairs = self.deferred.setdefault(weight, (bias, []))[1]
+        return _DeferredWeightLinear.apply(x, low, bias.detach().to(low.dtype), pairs)
 
     def project(self, x: torch.Tensor) -> torch.Tensor:
         """``x @ W_ih^T + b_ih`` as a fresh leaf (recorded only when gradients are on)."""
@@ -47,28 +70,62 @@ class InputTape:
         return leaf
 
     def backward(self) -> None:
-        """Accumulate ``W_ih``/``b_ih`` gradients and back-propagate into the inputs; then forget the rollout."""
+        """Accumulate ``W_ih``/``b_ih`` gradients and back-propagate into the inputs, then the deferred weights'
+        gradients; then forget the rollout."""
         used = [(x, leaf.grad) for x, leaf in zip(self.inputs, self.leaves) if leaf.grad is not None]
         self.inputs, self.leaves = [], []
+        deferred, self.deferred, self._low = self.deferred, {}, {}
+        for weight, (bias, pairs) in deferred.items():
+            if not pairs:
+                continue
+            x = torch.cat([p[0] for p in pairs])
+            g = torch.cat([p[1] for p in pairs])
+            _accumulate(weight, (g.t() @ x.to(g.dtype)).to(weight.dtype))
+            _accumulate(bias, g.sum(0, dtype=torch.float32).to(bias.dtype))
         if not used:
             return
         x = torch.cat([u[0] for u in used])
         g = torch.cat([u[1] for u in used])
         w, b = self.cell.weight_ih, self.cell.bias_ih
         low = g.dtype  # bfloat16 under autocast: the matmuls run in it, the gradients land in float32
-        dw = (g.t() @ x.detach().to(low)).to(w.dtype)
-        for param, grad in ((w, dw), (b, g.sum(0).to(b.dtype))):
-            if param.grad is None:
-                param.grad = grad
-            else:
-                param.grad.add_(grad)
+        _accumulate(w, (g.t() @ x.detach().to(low)).to(w.dtype))
+        _accumulate(b, g.sum(0).to(b.dtype))
         if x.requires_grad:
             torch.autograd.backward(x, (g @ w.detach().to(low)).to(x.dtype))
 
 
-def _lstm_cell(gates_ih: torch.Tensor, h: torch.Tensor, c: torch.Tensor, cell: nn.LSTMCell) -> State:
+def _accumulate(param: torch.Tensor, grad: torch.Tensor) -> None:
+    if param.grad is None:
+        param.grad = grad
+    else:
+        param.grad.add_(grad)
+
+
+class _DeferredWeightLinear(torch.autograd.Function):
+    """``y = x W^T + b`` (``W``, ``b`` already in the compute dtype, no autograd) whose backward returns the
+    gradient of ``x`` only and appends ``(x, dy)`` to ``pairs`` for :meth:`InputTape.backward`'s one ``dW``."""
+
+    @staticmethod
+    def forward(ctx, x, weight, bias, pairs):  # type: ignore[override]
+        xl = x.detach().to(weight.dtype)
+        ctx.save_for_backward(weight)
+        ctx.pairs, ctx.xl, ctx.x_dtype = pairs, xl, x.dtype
+        return F.linear(xl, weight, bias)
+
+    @staticmethod
+    def backward(ctx, dy):  # type: ignore[override]
+        (weight,) = ctx.saved_tensors
+        dy = dy.to(weight.dtype)
+        ctx.pairs.append((ctx.xl, dy))
+        dx = (dy @ weight).to(ctx.x_dtype) if ctx.needs_input_grad[0] else None
+        return dx, None, None, None  # the weight's and bias's gradients come from InputTape.backward
+
+
+def _lstm_cell(gates_ih: torch.Tensor, h: torch.Tensor, c: torch.Tensor, cell: nn.LSTMCell,
+               tape: InputTape | None = None) -> State:
     """``nn.LSTMCell`` given its input projection; the same operations in the same order as ATen's CPU cell."""
-    gates = F.linear(h, cell.weight_hh, cell.bias_hh) + gates_ih
+    hidden = tape.linear(h, cell.weight_hh, cell.bias_hh) if tape is not None else F.linear(h, cell.weight_hh, cell.bias_hh)
+    gates = hidden + gates_ih
     i, f, g, o = gates.chunk(4, 1)
     c = torch.sigmoid(f) * c + torch.sigmoid(i) * torch.tanh(g)
     return torch.sigmoid(o) * torch.tanh(c), c
@@ -96,8 +153,9 @@ class StackedLSTM(nn.Module):
         h_prev, c_prev = state
         hs, cs = [], []
         for i, cell in enumerate(self.cells):
-            if i == 0 and self.tape is not None:
-                h, c = _lstm_cell(self.tape.project(x), h_prev[i], c_prev[i], cell)
+            if self.tape is not None:
+                gates_ih = self.tape.project(x) if i == 0 else self.tape.linear(x, cell.weight_ih, cell.bias_ih)
+                h, c = _lstm_cell(gates_ih, h_prev[i], c_prev[i], cell, self.tape)
             else:
                 h, c = cell(x, (h_prev[i], c_prev[i]))
             hs.append(h)
