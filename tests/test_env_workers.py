@@ -151,3 +151,25 @@ def test_the_batched_trainer_trains_and_resumes_with_env_workers(test_dataset, t
     assert resumed["param_digest"] == full["param_digest"]  # the workers' episodes resume exactly too
     with pytest.raises(Exception, match="env_workers"):
         train_config("quick", [f"data={test_dataset}", "trainer=a3c", "env_workers=2"])
+
+
+def test_without_copies_the_observations_are_the_shared_buffers(test_dataset):
+    """copy=False hands out views of the shared memory (for a GPU consumer): the next step overwrites them."""
+    _, factory = _parts(test_dataset)
+    env = WorkerVectorEnv(factory, 4, workers=2, copy=False)
+    try:
+        first, _ = env.reset(seed=3)
+        kept = {k: v.copy() for k, v in first.items()}
+        second = env.step(np.full(4, 1))[0]  # RotateLeft: every env sees another view
+        assert all(np.shares_memory(first[k], second[k]) for k in first)
+        assert not np.array_equal(kept["pose"], second["pose"])  # the buffers now hold the new step
+    finally:
+        env.close()
+
+
+def test_the_train_bench_runs_with_env_workers(test_dataset):
+    """`mtnav bench train ... env_workers=K` (what benchmarks/gpu_check.sh runs on a GPU) measures a rate."""
+    from mtnav.train.bench import bench_batched
+
+    out = bench_batched(str(test_dataset), 0.5, [*TINY, "num_envs=4", "env_workers=2", "compile=off"], "quick")
+    assert out["batched_steps_per_s"] > 0 and out["num_envs"] == 4 and out["scenes_loaded"] > 0

@@ -7,7 +7,8 @@ built by a picklable ``factory(num_envs)`` (workers are spawned: no state is inh
 workers step at once; each writes its observations into shared-memory buffers (the ResNet maps cell-major, as
 the compact store gives them and the intuition thinking's one-matmul path reads them), and the parent returns a
 copy of them (a trainer may keep a step's tensors for its backward while the next step is written). Rewards,
-flags and ``info`` come back through a pipe, ``info`` merged into the single env's layout (per-env arrays, masks
+flags and ``info`` come back through a pipe (with ``copy=False`` the parent returns views of the buffers,
+valid until the next step: for a consumer that moves them to a GPU at once), ``info`` merged into the single env's layout (per-env arrays, masks
 ``_key``, ``final_obs`` of the envs that ended). Worker ``k`` is seeded with ``SeedSequence([seed, k])``, so a
 run is reproducible for a given seed and worker count, but draws other episodes than the single env.
 
@@ -140,10 +141,11 @@ class WorkerVectorEnv(VectorEnv):
 
     metadata = {"autoreset_mode": AutoresetMode.SAME_STEP, "render_modes": []}
 
-    def __init__(self, factory: EnvFactory, num_envs: int, workers: int) -> None:
+    def __init__(self, factory: EnvFactory, num_envs: int, workers: int, copy: bool = True) -> None:
         if int(workers) < 1 or int(workers) > int(num_envs):
             raise ValueError(f"env workers must be in 1..num_envs ({num_envs}), got {workers}")
         self.num_envs = int(num_envs)
+        self.copy = bool(copy)  # False: observations are views of the shared buffers, valid until the next step
         base, extra = divmod(self.num_envs, int(workers))
         self.sizes = [base + (k < extra) for k in range(int(workers))]
         self.offsets = np.concatenate([[0], np.cumsum(self.sizes)]).astype(int)
@@ -199,6 +201,8 @@ class WorkerVectorEnv(VectorEnv):
         return [self._receive(k) for k in range(len(self._conns))]
 
     def _observation(self) -> dict[str, np.ndarray]:
+        if not self.copy:  # a consumer that moves them off at once (to a GPU) skips a 100 KB-a-map copy
+            return dict(self._views)
         return {k: v.copy(order="K") for k, v in self._views.items()}  # K: the maps stay cell-major
 
     # ---------------------------------------------------------------------------------------- gymnasium API

@@ -48,22 +48,28 @@ class InputTape:
         ``x`` its gradient as usual). Under autocast the weight is cast once per rollout, as autocast caches it."""
         if not torch.is_grad_enabled():
             return F.linear(x, weight, bias)
+        low = self._lowered(weight, x)
+        pairs = self.deferred.setdefault(weight, (bias, []))[1]
+        return _DeferredWeightLinear.apply(x, low, bias.detach().to(low.dtype), pairs)
+
+    def _lowered(self, weight: nn.Parameter, x: torch.Tensor) -> torch.Tensor:
+        """The weight in the compute dtype (bf16 under autocast), cast once per rollout and reused by the backward.
+        It is a leaf that asks for a gradient (and never gets one), so a deferred linear's backward runs even for
+        a step whose input needs none (the rollout's first hidden state), and that step's dy is kept."""
         low = self._low.get(weight)
         if low is None:
             dtype = torch.get_autocast_dtype(x.device.type) if torch.is_autocast_enabled(x.device.type) else weight.dtype
-            # a leaf that asks for a gradient (and never gets one): so the backward runs even for a step whose
-            # input does not require one (the rollout's first hidden state), and its dy is kept
             low = self._low[weight] = weight.detach().to(dtype).requires_grad_(True)
-        pairs = self.deferred.setdefault(weight, (bias, []))[1]
-        return _DeferredWeightLinear.apply(x, low, bias.detach().to(low.dtype), pairs)
+        return low
 
     def project(self, x: torch.Tensor) -> torch.Tensor:
         """``x @ W_ih^T + b_ih`` as a fresh leaf (recorded only when gradients are on)."""
         cell = self.cell
         if not torch.is_grad_enabled():
             return F.linear(x, cell.weight_ih, cell.bias_ih)
+        low = self._lowered(cell.weight_ih, x)
         with torch.no_grad():
-            leaf = F.linear(x, cell.weight_ih, cell.bias_ih)
+            leaf = F.linear(x.to(low.dtype), low, cell.bias_ih.to(low.dtype))
         leaf.requires_grad_(True)
         self.inputs.append(x)
         self.leaves.append(leaf)
@@ -74,7 +80,7 @@ class InputTape:
         gradients; then forget the rollout."""
         used = [(x, leaf.grad) for x, leaf in zip(self.inputs, self.leaves) if leaf.grad is not None]
         self.inputs, self.leaves = [], []
-        deferred, self.deferred, self._low = self.deferred, {}, {}
+        deferred, lowered, self.deferred, self._low = self.deferred, self._low, {}, {}
         for weight, (bias, pairs) in deferred.items():
             if not pairs:
                 continue
@@ -91,7 +97,8 @@ class InputTape:
         _accumulate(w, (g.t() @ x.detach().to(low)).to(w.dtype))
         _accumulate(b, g.sum(0).to(b.dtype))
         if x.requires_grad:
-            torch.autograd.backward(x, (g @ w.detach().to(low)).to(x.dtype))
+            w_low = lowered[w].detach() if w in lowered else w.detach().to(low)  # the forward's cast, reused
+            torch.autograd.backward(x, (g @ w_low).to(x.dtype))
 
 
 def _accumulate(param: torch.Tensor, grad: torch.Tensor) -> None:

@@ -73,7 +73,9 @@ class BatchedTrainer:
 
         self.dataset = open_dataset(cfg.data)
         self.scenes = train_scenes(self.dataset, self.rank, self.world)
-        self.env = make_train_env(self.dataset, cfg, self.model_cfg, cfg.num_envs, self.scenes)
+        # on a GPU each observation is copied to the device at once, so env workers may hand out their buffers
+        self.env = make_train_env(self.dataset, cfg, self.model_cfg, cfg.num_envs, self.scenes,
+                                  copy_obs=self.device.type == "cpu")
         self.policy = build_policy(self.model_cfg).to(self.device)
         self.policy.train()
         # A2C keeps its rollout's graph, distributed or not (each rank all-reduces its gradients by hand after the

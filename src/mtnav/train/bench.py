@@ -76,7 +76,10 @@ def bench_batched(data: str, seconds: float, overrides: list[str], preset: str =
     cfg = train_config(preset, [f"data={data}", "total_steps=1000000000", "progress=false", *overrides])
     trainer = BatchedTrainer(cfg)
     validator = Validator(trainer.dataset, cfg)  # a training process also holds the val scenes
-    rate = _steady_rate(trainer, seconds)
+    try:
+        rate = _steady_rate(trainer, seconds)
+    finally:
+        trainer.env.close()  # env worker processes, if any
     _, flops = step_flops(trainer.model_cfg)
     peak = matmul_rate(trainer.bf16)
     return {"batched_steps_per_s": round(rate, 1), "num_envs": cfg.num_envs, "rollout": cfg.rollout,
@@ -129,7 +132,10 @@ def bench_hog(data: str, seconds: float, overrides: list[str], preset: str) -> d
             time.sleep(1.0)  # the hog is busy before the trainer looks at the cores
             cfg = train_config(preset, [f"data={data}", "total_steps=1000000000", "progress=false", *overrides, *extra])
             trainer = BatchedTrainer(cfg)
-            out[label] = round(_steady_rate(trainer, seconds), 1)
+            try:
+                out[label] = round(_steady_rate(trainer, seconds), 1)
+            finally:
+                trainer.env.close()
             if label == "hog_steps_per_s":
                 out["hog_threads_used"] = torch.get_num_threads()
         finally:

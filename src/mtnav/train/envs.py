@@ -88,12 +88,13 @@ def train_task(train: TrainConfig, model: ModelConfig) -> TaskConfig:
 
 
 def make_train_env(dataset: OfflineDataset, train: TrainConfig, model: ModelConfig, num_envs: int,
-                   scenes: Sequence[str]) -> VectorObjectNavEnv | WorkerVectorEnv:
+                   scenes: Sequence[str], copy_obs: bool = True) -> VectorObjectNavEnv | WorkerVectorEnv:
     """A training vector env paying this model's reward: in this process, or with ``env_workers=K`` split over K
-    worker processes (each reopens the dataset at ``train.data``)."""
+    worker processes (each reopens the dataset at ``train.data``; ``copy_obs=False`` when the caller moves each
+    observation to another device before the next step)."""
     if train.env_workers > 0:
         factory = functools.partial(_worker_env, train, model, tuple(scenes))
-        return WorkerVectorEnv(factory, num_envs, min(train.env_workers, num_envs))
+        return WorkerVectorEnv(factory, num_envs, min(train.env_workers, num_envs), copy=copy_obs)
     return _local_train_env(dataset, train, model, num_envs, scenes)
 
 
