@@ -100,7 +100,8 @@ def main(argv: list[str]) -> None:
                 cfn = torch.compile(fn, dynamic=False)
                 rows[name][f"f+b {b} compiled"] = timed(backward_of(cfn))
     cols = list(next(iter(rows.values())))
-    print(f"{preset} model{' (bf16 autocast)' if bf16 else ''}, 1 thread, ms per call (best of 3); µs per sample in brackets")
+    mode = " (bf16 autocast)" if bf16 else ""
+    print(f"{preset} model{mode}, 1 thread, ms per call (best of 3); µs per sample in brackets")
     print(f"{'part':14s}" + "".join(f"{c:>22s}" for c in cols))
     for name, r in rows.items():
         cells = []

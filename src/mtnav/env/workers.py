@@ -6,11 +6,12 @@ Each worker owns a :class:`~mtnav.env.vector.VectorObjectNavEnv` of its contiguo
 built by a picklable ``factory(num_envs)`` (workers are spawned: no state is inherited from the parent). All
 workers step at once; each writes its observations into shared-memory buffers (the ResNet maps cell-major, as
 the compact store gives them and the intuition thinking's one-matmul path reads them), and the parent returns a
-copy of them (a trainer may keep a step's tensors for its backward while the next step is written). Rewards,
-flags and ``info`` come back through a pipe (with ``copy=False`` the parent returns views of the buffers,
-valid until the next step: for a consumer that moves them to a GPU at once), ``info`` merged into the single env's layout (per-env arrays, masks
-``_key``, ``final_obs`` of the envs that ended). Worker ``k`` is seeded with ``SeedSequence([seed, k])``, so a
-run is reproducible for a given seed and worker count, but draws other episodes than the single env.
+copy of them (a trainer may keep a step's tensors for its backward while the next step is written; with
+``copy=False`` it returns views of the buffers, valid until the next step, for a consumer that moves them to a
+GPU at once). Rewards, flags and ``info`` come back through a pipe, ``info`` merged into the single env's layout
+(per-env arrays, masks ``_key``, ``final_obs`` of the envs that ended). Worker ``k`` is seeded with
+``SeedSequence([seed, k])``, so a run is reproducible for a given seed and worker count, but draws other
+episodes than the single env.
 
 Training mode only (evaluation runs its fixed episode lists in one process). ``training_episodes`` (the R_MA
 schedule's clock) is the workers' sum when read, and spread over them when set, as distributed ranks share it.
@@ -208,7 +209,8 @@ class WorkerVectorEnv(VectorEnv):
     # ---------------------------------------------------------------------------------------- gymnasium API
     def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None):
         if seed is not None and not isinstance(seed, (int, np.integer)):
-            raise ValueError(f"WorkerVectorEnv.reset takes one integer seed (worker k draws from [seed, k]), got {seed!r}")
+            raise ValueError("WorkerVectorEnv.reset takes one integer seed (worker k draws from [seed, k]), "
+                             f"got {seed!r}")
         seeds = [None if seed is None else int(np.random.SeedSequence([int(seed), k]).generate_state(1)[0])
                  for k in range(len(self._conns))]
         infos = self._all("reset", [(s, options) for s in seeds])

@@ -14,7 +14,7 @@ The tape defers the other LSTM weights' gradients too (every layer's ``W_hh``, t
 projections run through :class:`_DeferredWeightLinear`, whose backward returns only the input's gradient (the
 recurrence needs it at once) and keeps ``(x, dy)``; :meth:`InputTape.backward` then forms ``dW = dY^T X`` in one
 matmul over the rollout. Step by step, autograd would run ``T`` small weight-gradient matmuls per weight and
-accumulate ``T`` copies of each 2048 x 512 gradient: about a third of the paper-size model's update.
+accumulate ``T`` copies of each 2048 x 512 gradient: about a fifth of the paper-size model's update.
 """
 
 from __future__ import annotations
@@ -58,7 +58,8 @@ class InputTape:
         a step whose input needs none (the rollout's first hidden state), and that step's dy is kept."""
         low = self._low.get(weight)
         if low is None:
-            dtype = torch.get_autocast_dtype(x.device.type) if torch.is_autocast_enabled(x.device.type) else weight.dtype
+            device = x.device.type
+            dtype = torch.get_autocast_dtype(device) if torch.is_autocast_enabled(device) else weight.dtype
             low = self._low[weight] = weight.detach().to(dtype).requires_grad_(True)
         return low
 
@@ -109,8 +110,8 @@ def _accumulate(param: torch.Tensor, grad: torch.Tensor) -> None:
 
 
 class _DeferredWeightLinear(torch.autograd.Function):
-    """``y = x W^T + b`` (``W``, ``b`` already in the compute dtype, no autograd) whose backward returns the
-    gradient of ``x`` only and appends ``(x, dy)`` to ``pairs`` for :meth:`InputTape.backward`'s one ``dW``."""
+    """``y = x W^T + b`` (``W``, ``b`` already in the compute dtype; no gradient reaches them) whose backward
+    returns the gradient of ``x`` only and appends ``(x, dy)`` to ``pairs`` for :meth:`InputTape.backward`."""
 
     @staticmethod
     def forward(ctx, x, weight, bias, pairs):  # type: ignore[override]
@@ -131,7 +132,8 @@ class _DeferredWeightLinear(torch.autograd.Function):
 def _lstm_cell(gates_ih: torch.Tensor, h: torch.Tensor, c: torch.Tensor, cell: nn.LSTMCell,
                tape: InputTape | None = None) -> State:
     """``nn.LSTMCell`` given its input projection; the same operations in the same order as ATen's CPU cell."""
-    hidden = tape.linear(h, cell.weight_hh, cell.bias_hh) if tape is not None else F.linear(h, cell.weight_hh, cell.bias_hh)
+    project = tape.linear if tape is not None else F.linear
+    hidden = project(h, cell.weight_hh, cell.bias_hh)
     gates = hidden + gates_ih
     i, f, g, o = gates.chunk(4, 1)
     c = torch.sigmoid(f) * c + torch.sigmoid(i) * torch.tanh(g)

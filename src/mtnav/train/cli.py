@@ -22,8 +22,9 @@ def register(sub: argparse._SubParsersAction) -> None:
                    help="continue the run in --run-dir (default: the newest run of this name) from its last checkpoint")
     p.add_argument("--procs", type=int, default=1, metavar="N",
                    help="train as N ranks on this machine (torchrun --standalone), one thread each unless threads= "
-                        "is given: on a CPU two one-thread ranks train faster than one two-thread process (1.5x "
-                        "on 2 cores); an update then averages N x num_envs environments (default: 1)")
+                        "is given: on a CPU two one-thread ranks train faster than one two-thread process (on 2 "
+                        "cores 1.5x for quick, 1.3x for paper); an update then averages N x num_envs environments, "
+                        "so a run makes 1/N of the updates per env step (default: 1)")
     p.set_defaults(func=run)
 
 
