@@ -116,13 +116,8 @@ def _merge(parts: Sequence[dict[str, Any]], sizes: Sequence[int]) -> dict[str, A
             out[key] = _merge([p.get(key, {}) for p in parts], sizes)
             continue
         template = np.asarray(template)
-        rows = []
-        for p, n in zip(parts, sizes):
-            if key in p:
-                rows.append(np.asarray(p[key]))
-            else:
-                rows.append(_filler(template, n))
-        out[key] = np.concatenate(rows)
+        out[key] = np.concatenate([np.asarray(p[key]) if key in p else _filler(template, n)
+                                   for p, n in zip(parts, sizes)])
     return out
 
 
@@ -201,6 +196,10 @@ class WorkerVectorEnv(VectorEnv):
             conn.send((cmd, arg))
         return [self._receive(k) for k in range(len(self._conns))]
 
+    def _each(self, cmd: str, arg: Any) -> list[Any]:
+        """The same command to every worker."""
+        return self._all(cmd, [arg] * len(self._conns))
+
     def _observation(self) -> dict[str, np.ndarray]:
         if not self.copy:  # a consumer that moves them off at once (to a GPU) skips a 100 KB-a-map copy
             return dict(self._views)
@@ -230,20 +229,20 @@ class WorkerVectorEnv(VectorEnv):
     @property
     def training_episodes(self) -> int:
         """The clock last set plus the episodes every worker has started since."""
-        counts = self._all("get", ["training_episodes"] * len(self._conns))
+        counts = self._each("get", "training_episodes")
         return self._clock + int(sum(c - self._clock for c in counts))
 
     @training_episodes.setter
     def training_episodes(self, value: int) -> None:
         # every worker's clock starts from the global count (as each distributed rank's does): the R_MA schedule
         # reads it when an episode starts, so within a rollout it runs at most the other workers' starts behind
-        self._all("set", [("training_episodes", int(value))] * len(self._conns))
+        self._each("set", ("training_episodes", int(value)))
         self._clock = int(value)
 
     # ------------------------------------------------------------------------------------------ checkpoints
     def state_dict(self) -> dict[str, Any]:
         """Each worker's env state, in worker order (resume with the same ``num_envs`` and worker count)."""
-        return {"env_workers": list(self.sizes), "workers": self._all("call", [("state_dict", ())] * len(self._conns))}
+        return {"env_workers": list(self.sizes), "workers": self._each("call", ("state_dict", ()))}
 
     def load_state_dict(self, state: dict[str, Any]) -> None:
         if not isinstance(state, dict) or "workers" not in state:

@@ -98,8 +98,8 @@ class InputTape:
         _accumulate(w, (g.t() @ x.detach().to(low)).to(w.dtype))
         _accumulate(b, g.sum(0).to(b.dtype))
         if x.requires_grad:
-            w_low = lowered[w].detach() if w in lowered else w.detach().to(low)  # the forward's cast, reused
-            torch.autograd.backward(x, (g @ w_low).to(x.dtype))
+            # the forward's cast, reused (project() made it: a leaf recorded here came from there)
+            torch.autograd.backward(x, (g @ lowered[w].detach()).to(x.dtype))
 
 
 def _accumulate(param: torch.Tensor, grad: torch.Tensor) -> None:
