@@ -59,7 +59,7 @@ def test_search_output_is_object_rows_times_attention_on_the_grid() -> None:
     enc = encoder("search")
     o = obs()
     out = enc(o)
-    weights = enc.attention(o["image"], o["objects"], F.one_hot(o["target"], 22).float(), None)
+    weights = enc.attention(o["image"].mean((2, 3)), o["objects"], F.one_hot(o["target"], 22).float(), None)
     rows = torch.relu(enc.object_map(o["objects"])) * weights[..., None]
     assert out.shape == (2, 22, 7, 7)
     assert torch.allclose(out.view(2, 22, 49), rows, atol=1e-6)
@@ -86,7 +86,7 @@ def test_view_adaptive_attention_equals_explicit_multihead_keys() -> None:
     att = encoder("search").attention
     o = obs(3)
     target = F.one_hot(o["target"], 22).float()
-    got = att.view_adaptive(o["image"], o["objects"], target)
+    got = att.view_adaptive(o["image"].mean((2, 3)), o["objects"], target)
     confident = (o["objects"][..., 260] >= 0.6).float()[..., None]
     keys = att.key(o["objects"] * confident)  # (B, 22, D), explicit
     query = torch.relu(att.query(torch.cat((o["image"].mean((2, 3)), att.target_embed(target)), -1)))
@@ -105,9 +105,10 @@ def test_confidence_filter_hides_weak_detections_from_the_view_graph() -> None:
     weak[0, 4, 260] = 0.59  # under DOA's 0.6 threshold
     strong = weak.clone()
     strong[0, 4, 260] = 0.61
-    base = att.view_adaptive(o["image"], o["objects"] * (o["objects"][..., 260:261] >= 0.6), target)
-    assert torch.allclose(att.view_adaptive(o["image"], weak, target), base, atol=1e-6)
-    assert not torch.allclose(att.view_adaptive(o["image"], strong, target), base, atol=1e-4)
+    pooled = o["image"].mean((2, 3))
+    base = att.view_adaptive(pooled, o["objects"] * (o["objects"][..., 260:261] >= 0.6), target)
+    assert torch.allclose(att.view_adaptive(pooled, weak, target), base, atol=1e-6)
+    assert not torch.allclose(att.view_adaptive(pooled, strong, target), base, atol=1e-4)
 
 
 # -------------------------------------------------------------------------------------------------- navigation

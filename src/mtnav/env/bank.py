@@ -5,6 +5,11 @@ Global state ``g`` of scene ``k`` is ``offsets[k] + local``; ``succ`` holds glob
 Object matrices are still per scene: :meth:`SceneBank.features` groups a batch by scene and calls each scene's
 ``object_matrix`` once; the ResNet maps of compact scenes (the mtnav default) expand in one call for the whole
 batch, else per scene too.
+
+Compact scenes can also give their maps factored (``cells=True``): each map as the (49,) rows of
+:attr:`SceneBank.cell_table` its cells hold, the table holding only the cell features these scenes use, plus one
+all-zero row (:attr:`SceneBank.blank_cell`) for a blank map. A map is then ``cell_table[cells]``, cell-major, and a
+model that applies only linear maps to it reads 49 integers a step instead of 100 KB (issue #12).
 """
 
 from __future__ import annotations
@@ -16,6 +21,7 @@ import numpy as np
 from mtnav.constants import NUM_CLASSES
 from mtnav.env.scenes import SceneProvider, TaskScene
 from mtnav.offline.compact import shared_tables
+from mtnav.perception.features import N_CELLS, N_IMAGE_VARIANTS
 from mtnav.contracts import DETECTION_ROW_DIM, RESNET_SHAPE
 
 
@@ -43,6 +49,41 @@ class SceneBank:
         if self._tables is not None:
             self._codes = [st.view_codes for st in stores]
             self._salt = np.array([st.salt for st in stores], np.int64)
+        self._cell_table: np.ndarray | None = None
+        self._cell_of_row: np.ndarray | None = None
+
+    @property
+    def gives_cells(self) -> bool:
+        """Whether :meth:`features` can give maps as cells (every scene compact, on one shared table set)."""
+        return self._tables is not None
+
+    def _build_cells(self) -> None:
+        """The cell table (the variant rows of the view codes these scenes use, then a zero row) and the map from a
+        variant row to its position there (-1: a row no scene uses)."""
+        if self._tables is None:
+            raise ValueError("maps as cells need compact scenes that share one table set (the mtnav default store); "
+                             "these scenes' maps are stored dense")
+        used = np.unique(np.concatenate([c.reshape(-1) for c in self._codes]).astype(np.intp))
+        rows = (used[:, None] * N_IMAGE_VARIANTS + np.arange(N_IMAGE_VARIANTS)).reshape(-1)
+        variants = self._tables.variant_table
+        table = np.zeros((len(rows) + 1, variants.shape[1]), np.float32)
+        table[:-1] = variants[rows]
+        where = np.full(len(variants), -1, np.int64)
+        where[rows] = np.arange(len(rows))
+        table.flags.writeable = False
+        self._cell_table, self._cell_of_row = table, where
+
+    @property
+    def cell_table(self) -> np.ndarray:
+        """(R, 512) float32, read-only: the cell features of these scenes' maps; the last row is zeros."""
+        if self._cell_table is None:
+            self._build_cells()
+        return self._cell_table
+
+    @property
+    def blank_cell(self) -> int:
+        """The all-zero row of :attr:`cell_table` (the cells of a blank map)."""
+        return len(self.cell_table) - 1
 
     def __len__(self) -> int:
         return len(self.scenes)
@@ -50,8 +91,10 @@ class SceneBank:
     def global_state(self, scene: int, local: int) -> int:
         return int(self.offsets[scene] + local)
 
-    def features(self, states: np.ndarray, objects: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
-        """ResNet maps (B, 512, 7, 7) and object matrices (B, 22, 261) of global ``states``.
+    def features(self, states: np.ndarray, objects: np.ndarray | None = None, cells: bool = False
+                 ) -> tuple[np.ndarray, np.ndarray]:
+        """ResNet maps (B, 512, 7, 7) — or with ``cells`` their (B, 49) int64 rows of :attr:`cell_table` — and
+        object matrices (B, 22, 261) of global ``states``.
 
         Object matrices are gathered per scene present in the batch. The maps of compact scenes that share their
         tables are expanded in one call over the whole batch (their view codes gathered per scene, a salt per
@@ -64,8 +107,10 @@ class SceneBank:
         b = len(states)
         if objects is None:
             objects = np.empty((b, NUM_CLASSES, DETECTION_ROW_DIM), np.float32)
+        if cells and self._cell_of_row is None:
+            self._build_cells()
         if b == 0:
-            return np.empty((0,) + RESNET_SHAPE, np.float32), objects
+            return (np.empty((0, N_CELLS), np.int64) if cells else np.empty((0,) + RESNET_SHAPE, np.float32)), objects
         scene = self.scene_of[states]
         local = states - self.offsets[scene]
         batched = self._tables is not None
@@ -91,6 +136,8 @@ class SceneBank:
             maps = data.resnet(at)
             image = image if image is not None else empty_maps_like(maps, b)
             image[rows] = maps[0] if e - a == 1 else maps
+        if cells:
+            return self._cell_of_row[self._tables.cell_rows(codes, local, salt=self._salt[scene])], objects
         if batched:
             image = self._tables.expand_resnet(codes, local, salt=self._salt[scene])
         return image, objects

@@ -9,7 +9,7 @@ import numpy as np
 from gymnasium import spaces
 
 from mtnav.constants import HORIZONS, NUM_ACTIONS, NUM_CLASSES, ROTATIONS
-from mtnav.contracts import CELL_WIDTH, OBJECTS_SHAPE, POSE_WIDTH, RESNET_SHAPE, TOMG_WIDTH
+from mtnav.contracts import CELL_WIDTH, GRID, OBJECTS_SHAPE, POSE_WIDTH, RESNET_SHAPE, TOMG_WIDTH
 from mtnav.env.memory import MemoryConfig
 
 _BIG = float(np.finfo(np.float32).max)  # features and positions are unbounded; finite bounds keep checkers quiet
@@ -28,10 +28,15 @@ def _pose_box(rows: int | None, leading: int = 0) -> spaces.Box:
     return spaces.Box(low=low, high=high, dtype=np.float32)
 
 
-def observation_space(memory: MemoryConfig, embedding_dim: int | None = None) -> spaces.Dict:
-    """One environment's observation space; ``embedding_dim`` adds ``target_embedding`` (MT-ZS)."""
+def observation_space(memory: MemoryConfig, embedding_dim: int | None = None,
+                      cell_rows: int | None = None) -> spaces.Dict:
+    """One environment's observation space; ``embedding_dim`` adds ``target_embedding`` (MT-ZS); ``cell_rows``
+    gives the map as ``image_cells``, its 49 cells' rows of a table of that many rows (the vector env's
+    ``cells=True``), instead of ``image``."""
+    image = (spaces.Box(0, cell_rows - 1, shape=(GRID * GRID,), dtype=np.int64) if cell_rows is not None
+             else _box(RESNET_SHAPE))
     items: dict[str, spaces.Space] = {
-        "image": _box(RESNET_SHAPE),
+        "image_cells" if cell_rows is not None else "image": image,
         "objects": _box(OBJECTS_SHAPE),
         "target": spaces.Discrete(NUM_CLASSES),
         "pose": _pose_box(None),

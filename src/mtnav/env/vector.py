@@ -14,6 +14,11 @@ The key ``"episode"`` is left to Gymnasium's own ``RecordEpisodeStatistics``, wh
 
 In eval mode with an episode list, resets take the list's episodes in order; an environment left without one
 becomes inactive (``info["active"]`` False, zero observation and reward, its actions ignored).
+
+With ``cells=True`` (compact scenes only; ``None``: where the scenes allow it) the observation holds ``image_cells`` (49,) int64 instead of
+``image``: the map is ``env.image_table[image_cells]``, cell-major (a blank map points at the table's zero row).
+Nothing else changes; it is the factored form the trainer feeds a model whose image thinkings only apply linear
+maps to the image (issue #12).
 """
 
 from __future__ import annotations
@@ -32,6 +37,7 @@ from mtnav.contracts import (
     BOX_COLUMNS, CONFIDENCE_COLUMN, EPISODE_FLOATS, OBJECTS_SHAPE, RESNET_SHAPE, TARGET_INDICATOR_COLUMN,
 )
 from mtnav.env.bank import SceneBank, empty_maps_like
+from mtnav.perception.features import N_CELLS
 from mtnav.env.config import TaskConfig
 from mtnav.env.embeddings import embedding_table
 from mtnav.env.episodes import EpisodeSpec, check_episode, sample_training_episode
@@ -51,7 +57,7 @@ class VectorObjectNavEnv(VectorEnv):
 
     def __init__(self, scenes: Any, num_envs: int, *, config: TaskConfig | None = None,
                  train_scenes: Sequence[str] | None = None, episodes: Sequence[EpisodeSpec] | None = None,
-                 embeddings: Any = None) -> None:
+                 embeddings: Any = None, cells: bool | None = False) -> None:
         if int(num_envs) < 1:
             raise ValueError(f"num_envs must be >= 1, got {num_envs}")
         self.num_envs = n = int(num_envs)
@@ -70,9 +76,11 @@ class VectorObjectNavEnv(VectorEnv):
         self.bank = SceneBank(self.provider, names)
         self._embeddings = embedding_table(embeddings) if embeddings is not None else None
         dim = None if self._embeddings is None else self._embeddings.shape[1]
-        self.single_observation_space = observation_space(cfg.resolved_memory, dim)
+        self._embedding_dim = dim
+        self._started = False
+        self.cells = False
+        self.give_cells(self.bank.gives_cells if cells is None else bool(cells))  # None: where the scenes can
         self.single_action_space = action_space()
-        self.observation_space = batch_space(self.single_observation_space, n)
         self.action_space = batch_space(self.single_action_space, n)
         self.memory = AgentMemory(n, cfg.resolved_memory)
         self.training_episodes = 0
@@ -100,6 +108,37 @@ class VectorObjectNavEnv(VectorEnv):
         self._specs: list[EpisodeSpec | None] = [None] * n
         self._started = False
         self._tick = 0.0
+
+    @property
+    def image_table(self) -> np.ndarray:
+        """(R, 512) float32, read-only: the cell features ``image_cells`` index (``cells=True`` only)."""
+        if not self.cells:
+            raise AttributeError("image_table exists with cells=True only (this env gives dense 'image' maps)")
+        return self.bank.cell_table
+
+    def give_cells(self, cells: bool) -> None:
+        """Switch the observation between ``image`` and ``image_cells`` (before the first reset only)."""
+        if bool(cells) == self.cells and hasattr(self, "observation_space"):
+            return
+        if self._started:
+            raise RuntimeError("give_cells() after reset(): the form of the maps is fixed once episodes run")
+        if cells and not self.bank.gives_cells:
+            raise ValueError("cells=True needs compact scenes that share one table set (the mtnav default store); "
+                             "these scenes' maps are stored dense: use cells=False")
+        self.cells = bool(cells)
+        rows = len(self.bank.cell_table) if self.cells else None
+        self.single_observation_space = observation_space(self.config.resolved_memory, self._embedding_dim,
+                                                          cell_rows=rows)
+        self.observation_space = batch_space(self.single_observation_space, self.num_envs)
+
+    def current_image(self, cells: bool) -> np.ndarray:
+        """The maps (or with ``cells`` their cells) of the states the envs are in now, as the last observation
+        gave them: what a checkpoint written in the other form resumes from."""
+        mine, self.cells = self.cells, bool(cells)
+        try:
+            return self._expand(self.state, self.active)[0]
+        finally:
+            self.cells = mine
 
     @property
     def episode_list(self) -> list[EpisodeSpec]:
@@ -266,15 +305,21 @@ class VectorObjectNavEnv(VectorEnv):
         return np.where(self.active, a, 0)
 
     def _expand(self, states: np.ndarray, live: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """Image and object observations (target column still 0) of ``states``; zeros where not ``live``."""
+        """Image (or its cells) and object observations (target column still 0) of ``states``; blank where not
+        ``live``."""
         b = len(states)
         objects = np.empty((b,) + OBJECTS_SHAPE, np.float32)
         objects[:, :, TARGET_INDICATOR_COLUMN] = 0.0
         if live.all():
-            image, _ = self.bank.features(states, objects[:, :, :TARGET_INDICATOR_COLUMN])
+            image, _ = self.bank.features(states, objects[:, :, :TARGET_INDICATOR_COLUMN], cells=self.cells)
             return image, objects
         objects[~live] = 0.0
         idx = np.flatnonzero(live)
+        if self.cells:
+            image = np.full((b, N_CELLS), self.bank.blank_cell, np.int64)
+            if len(idx):
+                image[idx], objects[idx, :, :TARGET_INDICATOR_COLUMN] = self.bank.features(states[idx], cells=True)
+            return image, objects
         if not len(idx):
             return np.zeros((b,) + RESNET_SHAPE, np.float32), objects
         maps, objects[idx, :, :TARGET_INDICATOR_COLUMN] = self.bank.features(states[idx])
@@ -300,7 +345,7 @@ class VectorObjectNavEnv(VectorEnv):
                   rows: np.ndarray | slice = slice(None)) -> dict[str, np.ndarray]:
         tgt = self.target[rows]
         objects[np.arange(len(tgt)), tgt, TARGET_INDICATOR_COLUMN] = 1.0
-        obs = {"image": image, "objects": objects, "target": tgt.copy(), "pose": pose.astype(np.float32),
+        obs = {"image_cells" if self.cells else "image": image, "objects": objects, "target": tgt.copy(), "pose": pose.astype(np.float32),
                "last_action_success": last_ok.astype(np.float32)[:, None]}
         obs.update(self.memory.arrays(rows))
         if self._embeddings is not None:
@@ -310,8 +355,8 @@ class VectorObjectNavEnv(VectorEnv):
     def _blank_inactive(self, obs: dict[str, np.ndarray]) -> dict[str, np.ndarray]:
         idle = ~self.active
         if idle.any():
-            for v in obs.values():
-                v[idle] = 0
+            for k, v in obs.items():
+                v[idle] = self.bank.blank_cell if k == "image_cells" else 0
         return obs
 
     def _step_info(self, collided: np.ndarray, success: np.ndarray) -> dict[str, Any]:

@@ -159,6 +159,8 @@ class WorkerVectorEnv(VectorEnv):
                 self._procs.append(proc)
             spaces = [self._receive(k) for k in range(len(self._conns))]
             self.single_observation_space = spaces[0]
+            self.cells = "image_cells" in self.single_observation_space.spaces  # maps as cells (VectorObjectNavEnv)
+            self._image_table: np.ndarray | None = None
             self._views: dict[str, np.ndarray] = {}
             names = {}
             for key, sub in self.single_observation_space.items():
@@ -205,6 +207,15 @@ class WorkerVectorEnv(VectorEnv):
             return dict(self._views)
         return {k: v.copy(order="K") for k, v in self._views.items()}  # K: the maps stay cell-major
 
+    @property
+    def image_table(self) -> np.ndarray:
+        """The cell table ``image_cells`` index (every worker's is the same: one bank of the same scenes)."""
+        if not self.cells:
+            raise AttributeError("image_table exists with cells only (these workers give dense 'image' maps)")
+        if self._image_table is None:
+            self._image_table = self._ask(0, "get", "image_table")
+        return self._image_table
+
     # ---------------------------------------------------------------------------------------- gymnasium API
     def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None):
         if seed is not None and not isinstance(seed, (int, np.integer)):
@@ -238,6 +249,10 @@ class WorkerVectorEnv(VectorEnv):
         # reads it when an episode starts, so within a rollout it runs at most the other workers' starts behind
         self._each("set", ("training_episodes", int(value)))
         self._clock = int(value)
+
+    def current_image(self, cells: bool) -> np.ndarray:
+        """The workers' ``current_image``, in env order."""
+        return np.concatenate(self._each("call", ("current_image", (cells,))))
 
     # ------------------------------------------------------------------------------------------ checkpoints
     def state_dict(self) -> dict[str, Any]:

@@ -2,7 +2,8 @@
 
 Importing this module registers the ``mtnav-model`` checkpoint format with the evaluation layer. The agent keeps
 one LSTM state per environment, clears it where an episode starts, acts by argmax (as the field evaluates) and
-keeps the last step's per-thinking activations (mean of each ``XT_c``) for the interpretability analysis.
+keeps the last step's per-thinking activations (mean of each ``XT_c``) for the interpretability analysis. Given
+the env's cell table (:meth:`PolicyAgent.read_cells`) it reads maps given as cells, the faster form.
 
 An MT-ZS policy carries its class embeddings in its weights; where the env does not add ``target_embedding`` (an
 evaluation env built before the checkpoint was read), the agent looks the target's up itself.
@@ -21,6 +22,7 @@ from mtnav.evaluation.checkpoints import register_checkpoint_format
 from mtnav.models.checkpoint import FORMAT, load_checkpoint
 from mtnav.models.embeddings import class_embeddings_of
 from mtnav.models.policy import ThinkingPolicy
+from mtnav.thinking.cells import CELLS, CellInput, CellTape
 
 
 def to_tensors(obs: dict[str, np.ndarray]) -> dict[str, torch.Tensor]:
@@ -45,6 +47,14 @@ class PolicyAgent:
         self._gen = torch.Generator().manual_seed(seed)
         self.activations: dict[str, np.ndarray] = {}
         self._class_embeddings = class_embeddings_of(model) if getattr(model.cfg, "zero_shot", False) else None
+        self._cell_inputs: dict[str, CellInput] | None = None
+
+    def read_cells(self, table: np.ndarray) -> None:
+        """Read maps given as cells of ``table`` (the env's ``image_table``): the thinkings map the table once here
+        (the weights are fixed while evaluating) and each step gathers its cells' rows (thinking/cells.py)."""
+        with torch.inference_mode():
+            project = getattr(self.model, "cell_inputs", None)  # None: a model that does not read the image
+            self._cell_inputs = project(torch.from_numpy(np.array(table))) if project is not None else {}
 
     def reset(self, mask: np.ndarray) -> None:
         """Rows where ``mask`` is true start a new episode: their recurrent state is cleared on the next act."""
@@ -53,6 +63,11 @@ class PolicyAgent:
     @torch.inference_mode()
     def act(self, obs: dict[str, np.ndarray]) -> np.ndarray:
         batch = to_tensors(obs)
+        if CELLS in batch:
+            if self._cell_inputs is None:
+                raise ValueError("the observation gives its maps as image_cells: call read_cells(env.image_table) "
+                                 "first")
+            batch.update(CellTape(self._cell_inputs, defer=False).observe(batch[CELLS]))
         if self._class_embeddings is not None and "target_embedding" not in batch:
             batch["target_embedding"] = self._class_embeddings[batch["target"].long()].float()
         logits, _, self.hidden, extras = self.model(batch, self.hidden, self._fresh)

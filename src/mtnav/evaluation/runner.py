@@ -191,6 +191,16 @@ def run_episodes(env: VectorObjectNavEnv, agent: Any, seed: int = 0, record: boo
     return sorted(done, key=lambda m: order.get(m["episode_id"], len(order)))
 
 
+def use_cells(env: VectorObjectNavEnv, agent: Any) -> bool:
+    """Give ``agent`` the maps as cells when it can read them (``read_cells``) and the scenes allow it (compact):
+    the same observations, without forming the 100 KB maps (thinking/cells.py). Other agents keep ``image``."""
+    if not hasattr(agent, "read_cells") or not env.bank.gives_cells:
+        return False
+    env.give_cells(True)
+    agent.read_cells(env.image_table)
+    return True
+
+
 def select_episodes(specs: list[EpisodeSpec], episode_ids: list[str], split: str) -> list[EpisodeSpec]:
     """The specs named by ``episode_ids`` (as the runner names them, ``room/index``), in the order given."""
     by_id = {s.episode_id: s for s in specs}
@@ -258,6 +268,7 @@ def evaluate(data: str | Path, agent: str = "random", split: str = "val", episod
     env = VectorObjectNavEnv(scenes, min(num_envs, len(specs)), config=cfg, episodes=specs)
     ctx = AgentContext(env.num_envs, seed, env.single_observation_space, env.single_action_space, env)
     policy = make_agent(agent, ctx)
+    use_cells(env, policy)
     per_episode = run_episodes(env, policy, seed, record=record)
     results = {
         "format": RESULTS_FORMAT, "version": RESULTS_VERSION, "agent": getattr(policy, "name", str(agent)),

@@ -114,13 +114,19 @@ class FeatureTables:
 
     # ---- image feature -------------------------------------------------------------------------------------
 
-    def expand_resnet(self, view_codes: np.ndarray, state_ids: np.ndarray,
-                      salt: int | np.ndarray = 0) -> np.ndarray:
-        """(B, 512, 7, 7) float32 image features of states with view codes (B, 49); ids pick the noise.
+    @property
+    def variant_table(self) -> np.ndarray:
+        """(N_CODES * N_IMAGE_VARIANTS, 512) float32: every cell feature a map can hold (read-only view)."""
+        view = self._variants.view()
+        view.flags.writeable = False
+        return view
 
-        ``salt`` is one scene's salt or one per state (B,), so states of many scenes expand in one call (the
-        vector env's step). The result is a view in cell-major memory order (what the gather produces);
-        ``np.ascontiguousarray`` it where a C-ordered copy is needed (that copy costs more than the gather).
+    def cell_rows(self, view_codes: np.ndarray, state_ids: np.ndarray | tuple[int],
+                     salt: int | np.ndarray = 0) -> np.ndarray:
+        """(B, 49) rows of :attr:`variant_table` that make the maps of states with view codes (B, 49).
+
+        A map is ``variant_table[rows]``, cell-major: the factored form in which the vector env can hand maps to a
+        model that only applies linear maps to them (issue #12), and what :meth:`expand_resnet` gathers.
         """
         codes = np.asarray(view_codes)
         if isinstance(salt, int) and type(state_ids) is tuple and len(state_ids) == 1:
@@ -130,18 +136,26 @@ class FeatureTables:
         n = len(ids)
         if codes.shape != (n, N_CELLS):
             raise ValueError(f"expand_resnet: view_codes must be (B, 49) for B = {n} state ids, got {codes.shape}")
+        if n and int(codes.max()) >= N_CODES:
+            raise ValueError(f"expand_resnet: view code {int(codes.max())} outside the vocabulary (< {N_CODES})")
         if n == 1 and isinstance(salt, (int, np.integer)):  # Python integers beat numpy's per-call overhead
             pattern = self._patterns[mix_int(salt, ids[0]) % N_VARIANT_PATTERNS]
-            rows = codes[0] * np.intp(N_IMAGE_VARIANTS) + pattern
-        else:
-            salts = np.broadcast_to(np.asarray(salt, dtype=np.int64), ids.shape)
-            which = (mix(salts, ids.astype(np.int64)) % np.uint64(N_VARIANT_PATTERNS)).astype(np.intp)
-            rows = codes * np.intp(N_IMAGE_VARIANTS) + self._patterns[which]
-        try:
-            x = self._variants.take(rows.reshape(n, N_CELLS), axis=0)  # (B, 49, 512)
-        except IndexError:  # a code >= N_CODES lands past the table's end
-            raise ValueError(f"expand_resnet: view code {int(codes.max())} outside the vocabulary "
-                             f"(< {N_CODES})") from None
+            return (codes[0] * np.intp(N_IMAGE_VARIANTS) + pattern)[None]
+        salts = np.broadcast_to(np.asarray(salt, dtype=np.int64), ids.shape)
+        which = (mix(salts, ids.astype(np.int64)) % np.uint64(N_VARIANT_PATTERNS)).astype(np.intp)
+        return codes * np.intp(N_IMAGE_VARIANTS) + self._patterns[which]
+
+    def expand_resnet(self, view_codes: np.ndarray, state_ids: np.ndarray | tuple[int],
+                      salt: int | np.ndarray = 0) -> np.ndarray:
+        """(B, 512, 7, 7) float32 image features of states with view codes (B, 49); ids pick the noise.
+
+        ``salt`` is one scene's salt or one per state (B,), so states of many scenes expand in one call (the
+        vector env's step). The result is a view in cell-major memory order (what the gather produces);
+        ``np.ascontiguousarray`` it where a C-ordered copy is needed (that copy costs more than the gather).
+        """
+        rows = self.cell_rows(view_codes, state_ids, salt)
+        n = len(rows)
+        x = self._variants.take(rows, axis=0)  # (B, 49, 512)
         return x.transpose(0, 2, 1).reshape(n, IMAGE_CHANNELS, GRID, GRID)
 
     # ---- detection appearance ------------------------------------------------------------------------------

@@ -9,6 +9,9 @@ With ``intuition_target=true`` the target code (one-hot, or the MT-ZS embedding)
 concatenated to the image channels before the convolution, as SAVN, HOZ and DOA feed their baselines the target
 word embedding. It is computed as ``W_img x + W_tgt e`` (the 1x1 convolution of the concatenation, without
 materialising the tiled map).
+
+Given the map as cells (:mod:`mtnav.thinking.cells`), the convolution maps the cell table once per weight update
+(:meth:`IntuitionEncoder.cell_inputs`) and a step gathers its 49 cells' rows: the same numbers without the map.
 """
 
 from __future__ import annotations
@@ -20,6 +23,7 @@ import torch.nn.functional as F
 from torch import nn
 
 from mtnav.contracts import GRID, IMAGE_CHANNELS, INTUITION
+from mtnav.thinking import cells
 from mtnav.thinking.base import InputSpec, Thinking, ThinkingEncoder, register_thinking
 from mtnav.thinking.dropout import FastDropout
 from mtnav.thinking.targets import target_code, target_code_size, target_input
@@ -45,12 +49,12 @@ class PointwiseConv(nn.Module):
             self.bias.copy_(reference.bias)
 
     def forward(self, x: torch.Tensor) -> torch.Tensor:  # (B, in, H, W) -> (B, out, H, W)
-        cells = x.permute(0, 2, 3, 1)  # (B, H, W, in)
-        if cells.is_contiguous():
+        grid = x.permute(0, 2, 3, 1)  # (B, H, W, in)
+        if grid.is_contiguous():
             # Channels-last input (the compact store's gather gives it): one (B*H*W, in) x (in, out) matmul, 1.8x
             # faster than B small ones in fp32 and 3-6x under bf16 autocast; the output stays channels-last,
             # which the fusion's cell-major concatenation reads without a copy.
-            return F.linear(cells, self.weight, self.bias).permute(0, 3, 1, 2)
+            return F.linear(grid, self.weight, self.bias).permute(0, 3, 1, 2)
         b, _, h, w = x.shape
         out = torch.baddbmm(self.bias[None, :, None], self.weight.expand(b, -1, -1), x.reshape(b, -1, h * w))
         return out.view(b, -1, h, w)
@@ -65,8 +69,15 @@ class IntuitionEncoder(ThinkingEncoder):
         self.target = nn.Linear(target_code_size(cfg), channels, bias=False) if self.cfg is not None else None
         self.dropout = FastDropout(dropout)
 
+    def cell_inputs(self, table: torch.Tensor) -> dict[str, cells.CellInput]:
+        return {INTUITION.name: cells.CellInput(F.linear(table, self.conv.weight, self.conv.bias))}
+
     def forward(self, obs: dict[str, torch.Tensor]) -> torch.Tensor:
-        x = self.conv(obs["image"])
+        key = cells.cell_key(INTUITION.name)
+        if key in obs:
+            x = cells.as_map(obs[key])
+        else:
+            x = self.conv(obs["image"])
         if self.target is not None:
             x = x + self.target(target_code(obs, self.cfg)).to(x.dtype)[:, :, None, None]
         return self.dropout(torch.relu(x))

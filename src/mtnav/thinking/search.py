@@ -43,6 +43,7 @@ from mtnav.constants import NUM_CLASSES
 from mtnav.contracts import (
     CONFIDENCE_COLUMN, GRID, IMAGE_CHANNELS, OBJECT_ROW_DIM, SEARCH, TARGET_INDICATOR_COLUMN,
 )
+from mtnav.thinking import cells
 from mtnav.thinking.base import InputSpec, Thinking, ThinkingEncoder, register_thinking
 from mtnav.thinking.dropout import FastDropout
 from mtnav.thinking.targets import target_code, target_code_size, target_input
@@ -51,6 +52,7 @@ if TYPE_CHECKING:
     from mtnav.models.config import ModelConfig
 
 SIMILARITY_SCALE_INIT = 5.0
+POOLED = "search_pooled"  # the cell input of the average-pooled map (thinking/cells.py)
 
 
 class DirectedObjectAttention(nn.Module):
@@ -87,12 +89,13 @@ class DirectedObjectAttention(nn.Module):
         graph = torch.softmax(self.intrinsic_graph, dim=0)  # column p: a distribution over objects
         return target @ graph.t()  # one-hot rows pick column p
 
-    def view_adaptive(self, image: torch.Tensor, objects: torch.Tensor, target: torch.Tensor) -> torch.Tensor:
-        """``(B, 22)`` attention from the current view: pooled image + target query against confident objects."""
+    def view_adaptive(self, pooled: torch.Tensor, objects: torch.Tensor, target: torch.Tensor) -> torch.Tensor:
+        """``(B, 22)`` attention from the current view: pooled image ``(B, 512)`` + target query against confident
+        objects."""
         batch = objects.shape[0]
         confident = (objects[..., CONFIDENCE_COLUMN] >= self.conf_threshold).to(objects.dtype)
         filtered = objects * confident[..., None]  # DOA's confidence filter
-        query = torch.relu(self.query(torch.cat((image.mean((2, 3)), self.target_embed(target)), dim=-1)))
+        query = torch.relu(self.query(torch.cat((pooled, self.target_embed(target)), dim=-1)))
         per_head = query.shape[-1] // self.heads
         q = query.view(batch, self.heads, per_head)
         # score[b, n, h] = q[b, h] . (W_K x[b, n] + b_K)[h]; folding W_K into the query first costs one
@@ -104,10 +107,10 @@ class DirectedObjectAttention(nn.Module):
         return torch.softmax(self.head_mix(scores).squeeze(-1), dim=-1)
 
     def forward(
-        self, image: torch.Tensor, objects: torch.Tensor, target: torch.Tensor, similarity: torch.Tensor | None
+        self, pooled: torch.Tensor, objects: torch.Tensor, target: torch.Tensor, similarity: torch.Tensor | None
     ) -> torch.Tensor:
         share = torch.softmax(self.branch_logits, dim=0)
-        return share[0] * self.intrinsic(target, similarity) + share[1] * self.view_adaptive(image, objects, target)
+        return share[0] * self.intrinsic(target, similarity) + share[1] * self.view_adaptive(pooled, objects, target)
 
 
 class SearchEncoder(ThinkingEncoder):
@@ -118,6 +121,9 @@ class SearchEncoder(ThinkingEncoder):
         self.attention = DirectedObjectAttention(cfg)
         self.dropout = FastDropout(cfg.dropout)
 
+    def cell_inputs(self, table: torch.Tensor) -> dict[str, cells.CellInput]:
+        return {POOLED: cells.CellInput(table, pooled=True)}  # the pooled map is the mean of its cells' rows
+
     def forward(self, obs: dict[str, torch.Tensor]) -> torch.Tensor:
         objects = obs["objects"]
         target = target_code(obs, self.cfg)
@@ -125,7 +131,9 @@ class SearchEncoder(ThinkingEncoder):
         if self.cfg.zero_shot:
             similarity = self.attention.similarity(target)
             objects = torch.cat((objects[..., :TARGET_INDICATOR_COLUMN], similarity[..., None]), dim=-1)
-        weights = self.attention(obs["image"], objects, target, similarity)  # (B, 22)
+        key = cells.cell_key(POOLED)
+        pooled = obs[key] if key in obs else obs["image"].mean((2, 3))
+        weights = self.attention(pooled, objects, target, similarity)  # (B, 22)
         rows = torch.relu(self.object_map(objects)) * weights[..., None]  # (B, 22, 49)
         return self.dropout(rows.view(-1, NUM_CLASSES, GRID, GRID))
 

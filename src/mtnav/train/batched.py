@@ -40,6 +40,7 @@ from mtnav.train.envs import make_train_env, observation_tensors, open_dataset, 
 from mtnav.train.losses import LossParts, a2c_loss, action_stats, ppo_loss
 from mtnav.train.state import env_state, rng_state, set_env_state, set_rng_state
 from mtnav.train.storage import RolloutStorage
+from mtnav.thinking.cells import CELLS, CellTape
 
 
 class BatchedTrainer:
@@ -73,11 +74,17 @@ class BatchedTrainer:
 
         self.dataset = open_dataset(cfg.data)
         self.scenes = train_scenes(self.dataset, self.rank, self.world)
-        # on a GPU each observation is copied to the device at once, so env workers may hand out their buffers
-        self.env = make_train_env(self.dataset, cfg, self.model_cfg, cfg.num_envs, self.scenes,
-                                  copy_obs=self.device.type == "cpu")
         self.policy = build_policy(self.model_cfg).to(self.device)
         self.policy.train()
+        # on a GPU each observation is copied to the device at once, so env workers may hand out their buffers
+        self.env = make_train_env(self.dataset, cfg, self.model_cfg, cfg.num_envs, self.scenes,
+                                  copy_obs=self.device.type == "cpu", cells=self._cells_wanted())
+        # maps as cells: the image thinkings map the cell table once a rollout (thinking/cells.py), not every map
+        self.cells = bool(getattr(self.env, "cells", False))
+        # (in bf16 under bf16 autocast: cast once, not by every rollout's projection)
+        table_dtype = torch.bfloat16 if self.bf16 else torch.float32
+        self.image_table = (torch.from_numpy(np.array(self.env.image_table)).to(self.device, table_dtype)
+                            if self.cells else None)
         # A2C keeps its rollout's graph, distributed or not (each rank all-reduces its gradients by hand after the
         # backward, see _step); PPO replays its rollout through DistributedDataParallel.
         self.keep_graph = cfg.trainer == "a2c"
@@ -93,11 +100,12 @@ class BatchedTrainer:
         # step against 88 on one core); the same update to float rounding (tests/test_train_batched.py)
         self.optimizer = torch.optim.Adam(self.policy.parameters(), lr=cfg.lr, eps=cfg.adam_eps, amsgrad=cfg.amsgrad,
                                           fused=self.device.type in ("cpu", "cuda"))
-        self.keys = list(self.policy.required_inputs)
+        self.keys = [CELLS if k == "image" and self.cells else k for k in self.policy.required_inputs]
         # the rollout's policy step, eager or compiled (a compiled step differentiates its graph whole: no tape)
         self.step = PolicyStep(self.policy, wants_compile(cfg.compile, cfg.total_steps, self.device, self.bf16))
         self._graph = None
         self._tape: InputTape | None = None
+        self._cells_taped: CellTape | None = None
         space = self.env.single_observation_space
         shapes = {} if self.keep_graph else {  # a kept graph needs no replay, so no stored observations
             k: (tuple(space[k].shape), _torch_dtype(space[k].dtype)) for k in self.keys}
@@ -121,6 +129,21 @@ class BatchedTrainer:
         self.book.open(self.dataset, self.steps, resume)
 
     # --------------------------------------------------------------------------------------------- helpers
+    def _cells_wanted(self) -> bool | None:
+        """The env's ``cells`` for the option ``image_cells``: never for a model that does not read the image."""
+        if "image" not in getattr(self.policy, "required_inputs", {}) or self.cfg.image_cells == "off":
+            return False
+        return True if self.cfg.image_cells == "on" else None  # None: where the data allows it
+
+    def _cell_tape(self, defer: bool) -> CellTape | None:
+        """The thinkings' cell inputs by the current weights (None without cells); make it under the rollout's or
+        replay's grad mode and autocast, after each optimizer step anew."""
+        return CellTape(self.policy.cell_inputs(self.image_table), defer) if self.cells else None
+
+    def _replay_obs(self, obs: dict[str, torch.Tensor]) -> dict[str, torch.Tensor]:
+        tape = self._cell_tape(defer=False)
+        return obs if tape is None else {**obs, **tape.observe(obs[CELLS])}
+
     def _sum(self, value: float) -> int:
         if not self.distributed:
             return int(value)
@@ -153,8 +176,11 @@ class BatchedTrainer:
         try:
             # one autocast region for the whole rollout, so each weight is cast to bf16 once, not every step
             with torch.set_grad_enabled(self.keep_graph), self.autocast():
+                cell_tape = self._cells_taped = self._cell_tape(defer=self.keep_graph)
                 for _ in range(self.cfg.rollout):
                     obs = observation_tensors(self.obs, self.model_cfg, self.device, self.keys)
+                    if cell_tape is not None:
+                        obs.update(cell_tape.observe(obs[CELLS]))
                     logits, value, self.hidden = self.step(obs, self.hidden, self.mask)
                     logits, value = logits.float(), value.float()
                     logits_d = logits.detach()
@@ -176,6 +202,8 @@ class BatchedTrainer:
         with torch.no_grad():
             obs = observation_tensors(self.obs, self.model_cfg, self.device, self.keys)
             with self.autocast():
+                if cell_tape is not None:
+                    obs.update(cell_tape.observe(obs[CELLS]))  # under no_grad: nothing kept
                 _, last_value, _ = self.step(obs, self.hidden, self.mask)
             last_value = last_value.float()
         st.compute_returns(last_value, self.cfg.gamma, self.cfg.gae_lambda)
@@ -183,11 +211,11 @@ class BatchedTrainer:
         return ended
 
     # --------------------------------------------------------------------------------------------- update
-    def _step(self, parts: LossParts, tape: InputTape | None = None) -> float:
+    def _step(self, parts: LossParts, tapes: tuple[InputTape | CellTape, ...] = ()) -> float:
         self.optimizer.zero_grad(set_to_none=True)
         parts.total.backward()
-        if tape is not None:
-            tape.backward()  # the first layer's input projection, batched over the rollout
+        for tape in tapes:  # what the rollout deferred, in order: the LSTM's input projection feeds the encoders
+            tape.backward()
         if self.distributed and self.net is self.policy:
             self._average_gradients()
         norm = nn.utils.clip_grad_norm_(self.policy.parameters(), self.cfg.max_grad_norm)
@@ -235,13 +263,15 @@ class BatchedTrainer:
                 self._graph = None
             else:
                 with self.autocast():
-                    logits, values, _, _ = self.net(st.flat_obs(), st.hidden_of(), st.masks.reshape(-1))
+                    logits, values, _, _ = self.net(self._replay_obs(st.flat_obs()), st.hidden_of(),
+                                                    st.masks.reshape(-1))
                 logits, values = logits.float(), values.float()
             parts = a2c_loss(logits, values, st.actions.reshape(-1), st.advantages.reshape(-1),
                              st.returns.reshape(-1), cfg.entropy_coef, cfg.value_coef)
             self._check_finite(parts.total)
-            tape, self._tape = self._tape, None
-            norm = self._step(parts, tape)
+            tapes = tuple(t for t in (self._tape, self._cells_taped) if t is not None)
+            self._tape = self._cells_taped = None
+            norm = self._step(parts, tapes)
             return {**parts.floats(), "grad_norm": norm}
         logs: list[dict[str, float]] = []
         per = cfg.num_envs // cfg.ppo_minibatches
@@ -250,7 +280,8 @@ class BatchedTrainer:
             for k in range(cfg.ppo_minibatches):
                 idx = order[k * per:(k + 1) * per]
                 with self.autocast():
-                    logits, values, _, _ = self.net(st.flat_obs(idx), st.hidden_of(idx), st.masks[:, idx].reshape(-1))
+                    logits, values, _, _ = self.net(self._replay_obs(st.flat_obs(idx)), st.hidden_of(idx),
+                                                    st.masks[:, idx].reshape(-1))
                 logits, values = logits.float(), values.float()
                 parts = ppo_loss(logits, values, st.actions[:, idx].reshape(-1), st.log_probs[:, idx].reshape(-1),
                                  st.advantages[:, idx].reshape(-1), st.returns[:, idx].reshape(-1), cfg.ppo_clip,
@@ -320,6 +351,14 @@ class BatchedTrainer:
             # what the next step reads, in its memory layout (a channels-last map convolves by another kernel path)
             obs={k: torch.from_numpy(np.asarray(self.obs[k]).copy(order="K")) for k in self.keys})
 
+    def _image_form(self, obs: dict[str, np.ndarray]) -> None:
+        """A checkpoint's last observation with its maps in this run's form (dense or cells; written before the
+        option existed, or resumed with another ``image_cells``): the env gives the same maps in the other form."""
+        have, want = ("image", CELLS) if self.cells else (CELLS, "image")
+        if have in obs and want in self.keys:
+            obs.pop(have)
+            obs[want] = self.env.current_image(cells=self.cells)
+
     def _resume(self) -> None:
         def restore(payload: dict[str, Any]) -> None:
             self.policy.load_state_dict(payload["state_dict"])
@@ -333,6 +372,7 @@ class BatchedTrainer:
         if self.rank == 0:  # other ranks continue with fresh episodes from their own seeds
             set_env_state(self.env, extra["env"])
             self.obs = {k: v.numpy().copy(order="K") for k, v in extra["obs"].items()}
+            self._image_form(self.obs)
             set_rng_state(extra["rng"])
             self.hidden = (extra["hidden"][0].to(self.device), extra["hidden"][1].to(self.device))
             self.mask = extra["mask"].to(self.device)

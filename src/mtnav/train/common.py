@@ -223,7 +223,9 @@ class Validator:
             specs, self.account["unseen_left_out"] = seen_class_episodes(specs, model.zs_split)
         self.specs = specs
         task = cfg.task_config("eval", RewardConfig(meta_ability_episodes=0))
-        self.env = VectorObjectNavEnv(provider, min(cfg.val_envs, len(specs)), config=task, episodes=specs)
+        # maps as cells where the scenes allow it: the policy agent reads them without forming the maps
+        self.env = VectorObjectNavEnv(provider, min(cfg.val_envs, len(specs)), config=task, episodes=specs,
+                                      cells=None)
         self.seed = seed
 
     def __call__(self, model: nn.Module) -> dict[str, Any]:
@@ -233,6 +235,8 @@ class Validator:
 
         clone = copy.deepcopy(model).cpu()
         agent = PolicyAgent(clone, self.env.num_envs, greedy=True, seed=self.seed)
+        if self.env.cells:
+            agent.read_cells(self.env.image_table)
         episodes = run_episodes(self.env, agent, self.seed)
         return aggregate(episodes)["summary"]
 

@@ -31,6 +31,7 @@ TRAINERS: tuple[str, ...] = ("a2c", "ppo", "a3c")
 DEVICES: tuple[str, ...] = ("auto", "cpu", "cuda")
 PRECISIONS: tuple[str, ...] = ("fp32", "bf16", "auto")
 COMPILE_MODES: tuple[str, ...] = ("off", "on", "auto")  # mtnav.train.compiled (kept torch-free here)
+IMAGE_CELLS_MODES: tuple[str, ...] = ("off", "on", "auto")  # mtnav.thinking.cells
 DEFAULT_DATA = "data/ithor"
 
 
@@ -89,6 +90,7 @@ class TrainConfig:
     precision: str = "fp32"  # batched: fp32 | bf16 autocast (bf16 matmuls, fp32 weights) | auto (bf16 where fast)
     compile: str = "auto"  # batched: torch.compile the policy step: off | on | auto (runs >= 200k steps)
     env_workers: int = 0  # batched: step the training envs in K worker processes (0: in this process)
+    image_cells: str = "auto"  # batched: the rollout's maps as cells of a table (compact data): off | on | auto
 
     def __post_init__(self) -> None:
         self.validate()
@@ -106,6 +108,9 @@ class TrainConfig:
         if self.compile not in COMPILE_MODES:
             raise TrainConfigError(f"training option 'compile' is {self.compile!r}; choose one of "
                                    f"{', '.join(COMPILE_MODES)}")
+        if self.image_cells not in IMAGE_CELLS_MODES:
+            raise TrainConfigError(f"training option 'image_cells' is {self.image_cells!r}; choose one of "
+                                   f"{', '.join(IMAGE_CELLS_MODES)}")
         if self.device not in DEVICES:
             raise TrainConfigError(f"training option 'device' is {self.device!r}; choose one of {', '.join(DEVICES)}")
         if self.trainer == "a3c" and self.env_workers:

@@ -88,27 +88,30 @@ def train_task(train: TrainConfig, model: ModelConfig) -> TaskConfig:
 
 
 def make_train_env(dataset: OfflineDataset, train: TrainConfig, model: ModelConfig, num_envs: int,
-                   scenes: Sequence[str], copy_obs: bool = True) -> VectorObjectNavEnv | WorkerVectorEnv:
+                   scenes: Sequence[str], copy_obs: bool = True, cells: bool | None = False
+                   ) -> VectorObjectNavEnv | WorkerVectorEnv:
     """A training vector env paying this model's reward: in this process, or with ``env_workers=K`` split over K
     worker processes (each reopens the dataset at ``train.data``; ``copy_obs=False`` when the caller moves each
-    observation to another device before the next step)."""
+    observation to another device before the next step). ``cells``: the maps as cells (None: where the scenes
+    allow it; see :class:`~mtnav.env.vector.VectorObjectNavEnv`)."""
     if train.env_workers > 0:
-        factory = functools.partial(_worker_env, train, model, tuple(scenes))
+        factory = functools.partial(_worker_env, train, model, tuple(scenes), cells=cells)
         return WorkerVectorEnv(factory, num_envs, min(train.env_workers, num_envs), copy=copy_obs)
-    return _local_train_env(dataset, train, model, num_envs, scenes)
+    return _local_train_env(dataset, train, model, num_envs, scenes, cells)
 
 
-def _worker_env(train: TrainConfig, model: ModelConfig, scenes: tuple[str, ...], num_envs: int) -> VectorObjectNavEnv:
+def _worker_env(train: TrainConfig, model: ModelConfig, scenes: tuple[str, ...], num_envs: int,
+                cells: bool | None = False) -> VectorObjectNavEnv:
     """One env worker's share (module level, so it pickles into a spawned worker)."""
-    return _local_train_env(open_dataset(train.data), train, model, num_envs, scenes)
+    return _local_train_env(open_dataset(train.data), train, model, num_envs, scenes, cells)
 
 
 def _local_train_env(dataset: OfflineDataset, train: TrainConfig, model: ModelConfig, num_envs: int,
-                     scenes: Sequence[str]) -> VectorObjectNavEnv:
+                     scenes: Sequence[str], cells: bool | None = False) -> VectorObjectNavEnv:
     provider = SeenGoalsProvider(dataset, model.zs_split) if model.zero_shot else SceneProvider(dataset)
     cfg = train_task(train, model)
     return VectorObjectNavEnv(provider, num_envs, config=cfg, train_scenes=list(scenes),
-                              embeddings=class_embeddings(model))
+                              embeddings=class_embeddings(model), cells=cells)
 
 
 def class_embeddings(model: ModelConfig) -> np.ndarray | None:

@@ -20,7 +20,7 @@ from mtnav.train.config import TrainConfig, TrainConfigError, read_config, write
 
 # Keys a resumed run may change (how long it runs and how it reports); all else must match the run's config.
 RESUMABLE_CHANGES = ("total_steps", "total_episodes", "val_interval", "val_episodes", "ckpt_interval", "keep_last",
-                     "log_interval", "progress", "device", "threads", "data", "workers")
+                     "log_interval", "progress", "device", "threads", "data", "workers", "image_cells")
 
 
 def resolve_run(cfg: TrainConfig, run_dir: str | Path | None, resume: bool, changed: dict[str, Any] | None = None,
