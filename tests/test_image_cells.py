@@ -211,3 +211,30 @@ def test_the_deferred_tape_gives_the_direct_gradient(pooled):
                 expected += torch.outer(up, table[c[b, j]])
     torch.testing.assert_close(grad(defer=False), expected, rtol=1e-5, atol=1e-5)
     torch.testing.assert_close(grad(defer=True), expected, rtol=1e-5, atol=1e-5)
+
+
+def test_evaluation_on_cells_scores_as_on_maps(test_dataset):
+    """A policy agent evaluated on 12 val episodes: with the maps as cells (what `mtnav eval` and validation use
+    on compact data) every episode's actions and metrics are those of the dense run."""
+    from mtnav.env.config import TaskConfig
+    from mtnav.evaluation.policy_agent import PolicyAgent
+    from mtnav.evaluation.runner import load_eval_episodes, run_episodes, use_cells
+    from mtnav.models.presets import preset_config
+
+    ds = OfflineDataset(test_dataset)
+    provider = SceneProvider(ds)
+    specs = load_eval_episodes(ds, provider, "val")[0][:12]
+    torch.manual_seed(4)
+    model = build_policy(preset_config("small"))
+    runs = []
+    for cells in (False, True):
+        env = VectorObjectNavEnv(provider, 4, config=TaskConfig(mode="eval"), episodes=specs)
+        agent = PolicyAgent(model, env.num_envs)
+        if cells:  # the env starts dense; the runner switches it for an agent that reads cells
+            assert use_cells(env, agent) and env.cells
+        runs.append(run_episodes(env, agent, record=True))
+    dense, factored = runs
+    assert len(dense) == len(factored) == 12
+    for a, b in zip(dense, factored):
+        assert a["steps"]["actions"] == b["steps"]["actions"]
+        assert (a["success"], a["ep_length"], a["spl"]) == (b["success"], b["ep_length"], b["spl"])
