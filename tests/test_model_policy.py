@@ -236,3 +236,27 @@ def test_critic_relu_and_tamsa_norm_options() -> None:
     w = raw.node_weights(nodes, mask)
     assert (w[~mask] == 0).all() and not torch.allclose(w.sum(-1), torch.ones(2))
     assert torch.allclose((w - scores)[mask].view(-1)[:5] - (w - scores)[0, 0], torch.zeros(5), atol=1e-5)
+
+
+@pytest.mark.parametrize("bf16", [False, True])
+def test_a_taped_step_without_gradients_computes_what_an_untaped_one_does(bf16: bool) -> None:
+    """The rollout's last (bootstrap) step runs under no_grad with the tape still attached, in the rollout's
+    autocast region: it reuses the tape's weight copies and must give the untaped step's outputs, recording
+    nothing."""
+    from mtnav.models.recurrent import InputTape
+
+    model = small_model(extra=["lstm_layers=2"]).eval()
+    o = observation(model, 3)
+    with torch.autocast("cpu", dtype=torch.bfloat16, enabled=bf16):
+        with torch.no_grad():
+            plain = model(o, model.initial_state(3))[0]
+        tape = InputTape(model.lstm.cells[0])
+        model.lstm.tape = tape
+        model(o, model.initial_state(3))  # a grad-enabled step: the tape makes its weight copies
+        recorded = (len(tape.leaves), {w: len(p) for w, (_, p) in tape.deferred.items()})
+        with torch.no_grad():
+            taped = model(o, model.initial_state(3))[0]
+        model.lstm.tape = None
+    assert len(tape._low) >= 2  # the copies exist, so the no-grad step took the reuse path
+    assert (len(tape.leaves), {w: len(p) for w, (_, p) in tape.deferred.items()}) == recorded
+    assert torch.equal(plain, taped)

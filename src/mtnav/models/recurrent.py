@@ -47,7 +47,7 @@ class InputTape:
         """``x @ weight^T + bias`` whose weight and bias gradients wait for :meth:`backward` (autograd gives
         ``x`` its gradient as usual). Under autocast the weight is cast once per rollout, as autocast caches it."""
         if not torch.is_grad_enabled():
-            return F.linear(x, weight, bias)
+            return self._untaped(x, weight, bias)
         low = self._lowered(weight, x)
         pairs = self.deferred.setdefault(weight, (bias, []))[1]
         return _DeferredWeightLinear.apply(x, low, bias.detach().to(low.dtype), pairs)
@@ -63,11 +63,19 @@ class InputTape:
             low = self._low[weight] = weight.detach().to(dtype).requires_grad_(True)
         return low
 
+    def _untaped(self, x: torch.Tensor, weight: nn.Parameter, bias: torch.Tensor) -> torch.Tensor:
+        """A step without gradients (the rollout's last value): nothing recorded, and the rollout's weight copy
+        reused where there is one, instead of autocast casting the weight again (7 ms for the paper's W_ih)."""
+        low = self._low.get(weight)
+        if low is None:
+            return F.linear(x, weight, bias)
+        return F.linear(x.to(low.dtype), low.detach(), bias.to(low.dtype))
+
     def project(self, x: torch.Tensor) -> torch.Tensor:
         """``x @ W_ih^T + b_ih`` as a fresh leaf (recorded only when gradients are on)."""
         cell = self.cell
         if not torch.is_grad_enabled():
-            return F.linear(x, cell.weight_ih, cell.bias_ih)
+            return self._untaped(x, cell.weight_ih, cell.bias_ih)
         low = self._lowered(cell.weight_ih, x)
         with torch.no_grad():
             leaf = F.linear(x.to(low.dtype), low, cell.bias_ih.to(low.dtype))

@@ -195,17 +195,18 @@ class BatchedTrainer:
                         self._graph[1].append(value)
                     self.mask = 1.0 - done
                     ended += self.book.stats.add_info(info)
+                self.hidden = (self.hidden[0].detach(), self.hidden[1].detach())
+                # the bootstrap value, in the same autocast region (the weights' bf16 casts are reused) and
+                # without gradients (nothing is taped or kept)
+                with torch.no_grad():
+                    obs = observation_tensors(self.obs, self.model_cfg, self.device, self.keys)
+                    if cell_tape is not None:
+                        obs.update(cell_tape.observe(obs[CELLS]))
+                    _, last_value, _ = self.step(obs, self.hidden, self.mask)
+                last_value = last_value.float()
         finally:
             if lstm is not None:
                 lstm.tape = None  # only the rollout's own forward passes are taped
-        self.hidden = (self.hidden[0].detach(), self.hidden[1].detach())
-        with torch.no_grad():
-            obs = observation_tensors(self.obs, self.model_cfg, self.device, self.keys)
-            with self.autocast():
-                if cell_tape is not None:
-                    obs.update(cell_tape.observe(obs[CELLS]))  # under no_grad: nothing kept
-                _, last_value, _ = self.step(obs, self.hidden, self.mask)
-            last_value = last_value.float()
         st.compute_returns(last_value, self.cfg.gamma, self.cfg.gae_lambda)
         self._local_started = env.training_episodes - clock
         return ended
