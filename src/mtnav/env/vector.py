@@ -15,10 +15,10 @@ The key ``"episode"`` is left to Gymnasium's own ``RecordEpisodeStatistics``, wh
 In eval mode with an episode list, resets take the list's episodes in order; an environment left without one
 becomes inactive (``info["active"]`` False, zero observation and reward, its actions ignored).
 
-With ``cells=True`` (compact scenes only; ``None``: where the scenes allow it) the observation holds ``image_cells`` (49,) int64 instead of
-``image``: the map is ``env.image_table[image_cells]``, cell-major (a blank map points at the table's zero row).
-Nothing else changes; it is the factored form the trainer feeds a model whose image thinkings only apply linear
-maps to the image (issue #12).
+With ``cells=True`` (compact scenes only; ``None``: where the scenes allow it) the observation holds
+``image_cells`` (49,) int64 instead of ``image``: the map is ``env.image_table[image_cells]``, cell-major (a blank
+map points at the table's zero row). Nothing else changes; it is the factored form the trainer feeds a model
+whose image thinkings only apply linear maps to the image (issue #12).
 """
 
 from __future__ import annotations
@@ -37,7 +37,6 @@ from mtnav.contracts import (
     BOX_COLUMNS, CONFIDENCE_COLUMN, EPISODE_FLOATS, OBJECTS_SHAPE, RESNET_SHAPE, TARGET_INDICATOR_COLUMN,
 )
 from mtnav.env.bank import SceneBank, empty_maps_like
-from mtnav.perception.features import N_CELLS
 from mtnav.env.config import TaskConfig
 from mtnav.env.embeddings import embedding_table
 from mtnav.env.episodes import EpisodeSpec, check_episode, sample_training_episode
@@ -48,6 +47,7 @@ from mtnav.env.scenes import SceneProvider
 from mtnav.env.spaces import action_space, observation_space
 from mtnav.env.transition import transition
 from mtnav.env.task import optimal_moves
+from mtnav.perception.features import N_CELLS
 
 
 class VectorObjectNavEnv(VectorEnv):
@@ -78,8 +78,8 @@ class VectorObjectNavEnv(VectorEnv):
         dim = None if self._embeddings is None else self._embeddings.shape[1]
         self._embedding_dim = dim
         self._started = False
-        self.cells = False
-        self.give_cells(self.bank.gives_cells if cells is None else bool(cells))  # None: where the scenes can
+        self.cells = self._checked_cells(self.bank.gives_cells if cells is None else cells)  # None: where possible
+        self._make_observation_spaces()
         self.single_action_space = action_space()
         self.action_space = batch_space(self.single_action_space, n)
         self.memory = AgentMemory(n, cfg.resolved_memory)
@@ -118,14 +118,20 @@ class VectorObjectNavEnv(VectorEnv):
 
     def give_cells(self, cells: bool) -> None:
         """Switch the observation between ``image`` and ``image_cells`` (before the first reset only)."""
-        if bool(cells) == self.cells and hasattr(self, "observation_space"):
+        if bool(cells) == self.cells:
             return
         if self._started:
             raise RuntimeError("give_cells() after reset(): the form of the maps is fixed once episodes run")
+        self.cells = self._checked_cells(cells)
+        self._make_observation_spaces()
+
+    def _checked_cells(self, cells: bool) -> bool:
         if cells and not self.bank.gives_cells:
             raise ValueError("cells=True needs compact scenes that share one table set (the mtnav default store); "
                              "these scenes' maps are stored dense: use cells=False")
-        self.cells = bool(cells)
+        return bool(cells)
+
+    def _make_observation_spaces(self) -> None:
         rows = len(self.bank.cell_table) if self.cells else None
         self.single_observation_space = observation_space(self.config.resolved_memory, self._embedding_dim,
                                                           cell_rows=rows)
@@ -345,8 +351,8 @@ class VectorObjectNavEnv(VectorEnv):
                   rows: np.ndarray | slice = slice(None)) -> dict[str, np.ndarray]:
         tgt = self.target[rows]
         objects[np.arange(len(tgt)), tgt, TARGET_INDICATOR_COLUMN] = 1.0
-        obs = {"image_cells" if self.cells else "image": image, "objects": objects, "target": tgt.copy(), "pose": pose.astype(np.float32),
-               "last_action_success": last_ok.astype(np.float32)[:, None]}
+        obs = {"image_cells" if self.cells else "image": image, "objects": objects, "target": tgt.copy(),
+               "pose": pose.astype(np.float32), "last_action_success": last_ok.astype(np.float32)[:, None]}
         obs.update(self.memory.arrays(rows))
         if self._embeddings is not None:
             obs["target_embedding"] = self._embeddings[tgt]
