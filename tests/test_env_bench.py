@@ -14,4 +14,12 @@ def test_bench_env_reports_figures_and_targets(tmp_path, capsys):
         assert out[key] > 0 and out[f"{key}_target"] == target
         assert out[f"{key}_ok"] == (out[key] <= target if key.startswith("rss") else out[key] >= target)
     assert out["feature_us_per_state"] > 0 and out["task_us_per_step"] >= 0
-    assert "single env" in capsys.readouterr().out
+    printed = capsys.readouterr().out
+    assert "single env" in printed
+    assert "vector64_cells_steps_per_s" not in out and "maps as cells" not in printed  # toy stores: no cell table
+
+
+def test_bench_env_times_the_cells_form_on_compact_data(test_dataset, capsys):
+    out = bench_env(test_dataset, seconds=0.1, num_envs=8)
+    assert out["vector8_cells_steps_per_s"] > 0 and out["vector8_steps_per_s"] > 0
+    assert "maps as cells" in capsys.readouterr().out

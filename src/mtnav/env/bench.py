@@ -96,12 +96,16 @@ def bench_env(data_dir: str | Path, seconds: float = 3.0, num_envs: int = VECTOR
     # the same walk again: features the stores expanded the first time
     single_warm = _time_single(ObjectNavEnv(provider, train_scenes=names), seconds)
     vector = _time_vector(VectorObjectNavEnv(provider, num_envs, train_scenes=names), seconds)
+    # the maps as cells (what the batched trainer reads from compact data: 49 row indices, not 100 KB a map)
+    cells_env = VectorObjectNavEnv(provider, num_envs, train_scenes=names, cells=None)
+    vector_cells = _time_vector(cells_env, seconds) if cells_env.cells else None
     feature_us = _feature_us(provider, names, np.random.default_rng(0))  # the same states again: warm
     vector_key = "vector64_steps_per_s" if num_envs == VECTOR_ENVS else f"vector{num_envs}_steps_per_s"
     out = {
         "scenes": len(names), "load_s": round(load_s, 2), "cores": os.cpu_count(),
         "single_steps_per_s": round(single), "single_steps_per_s_warm": round(single_warm),
         vector_key: round(vector),
+        **({f"{vector_key.split('_')[0]}_cells_steps_per_s": round(vector_cells)} if vector_cells else {}),
         "feature_us_per_state": round(feature_us, 1), "feature_us_per_state_cold": round(cold_us, 1),
         "task_us_per_step": round(max(1e6 / single_warm - feature_us, 0.0), 1),
         "rss_all_scenes_mb": round(rss_all), "rss_before_mb": round(base),
@@ -115,6 +119,8 @@ def bench_env(data_dir: str | Path, seconds: float = 3.0, num_envs: int = VECTOR
     print(f"  single env     {single:10,.0f} steps/s   (target {TARGETS['single_steps_per_s']:,}); "
           f"{single_warm:,.0f} on the same walk again")
     print(f"  vector x{num_envs:<5} {vector:10,.0f} steps/s   (target {TARGETS['vector64_steps_per_s']:,} for 64)")
+    if vector_cells:
+        print(f"  the same, maps as cells {vector_cells:,.0f} steps/s (what the batched trainer steps)")
     print(f"  per step: features {feature_us:.1f} us (dataset layer; {cold_us:.1f} us on first expansion), "
           f"task {out['task_us_per_step']:.1f} us")
     print(f"  resident memory with every scene: {rss_all:,.0f} MB (target <= {TARGETS['rss_all_scenes_mb']:,}), "
