@@ -22,6 +22,7 @@ from mtnav.constants import NUM_CLASSES
 from mtnav.env.scenes import SceneProvider, TaskScene
 from mtnav.offline.compact import shared_tables
 from mtnav.perception.features import N_CELLS, N_IMAGE_VARIANTS
+from mtnav.perception.vocabulary import N_CODES
 from mtnav.contracts import DETECTION_ROW_DIM, RESNET_SHAPE
 
 
@@ -64,6 +65,9 @@ class SceneBank:
             raise ValueError("maps as cells need compact scenes that share one table set (the mtnav default store); "
                              "these scenes' maps are stored dense")
         used = np.unique(np.concatenate([c.reshape(-1) for c in self._codes]).astype(np.intp))
+        if len(used) and used[-1] >= N_CODES:
+            bad = next(n for n, c in zip(self.names, self._codes) if c.max() >= N_CODES)
+            raise ValueError(f"scene {bad}: view code {int(used[-1])} outside the vocabulary (< {N_CODES})")
         rows = (used[:, None] * N_IMAGE_VARIANTS + np.arange(N_IMAGE_VARIANTS)).reshape(-1)
         variants = self._tables.variant_table
         table = np.zeros((len(rows) + 1, variants.shape[1]), np.float32)

@@ -122,11 +122,12 @@ class FeatureTables:
         return view
 
     def cell_rows(self, view_codes: np.ndarray, state_ids: np.ndarray | tuple[int],
-                     salt: int | np.ndarray = 0) -> np.ndarray:
+                  salt: int | np.ndarray = 0) -> np.ndarray:
         """(B, 49) rows of :attr:`variant_table` that make the maps of states with view codes (B, 49).
 
         A map is ``variant_table[rows]``, cell-major: the factored form in which the vector env can hand maps to a
-        model that only applies linear maps to them (issue #12), and what :meth:`expand_resnet` gathers.
+        model that only applies linear maps to them (issue #12), and what :meth:`expand_resnet` gathers. Codes are
+        not checked here (the hot path): a code past the vocabulary gives rows past the table's end.
         """
         codes = np.asarray(view_codes)
         if isinstance(salt, int) and type(state_ids) is tuple and len(state_ids) == 1:
@@ -136,8 +137,6 @@ class FeatureTables:
         n = len(ids)
         if codes.shape != (n, N_CELLS):
             raise ValueError(f"expand_resnet: view_codes must be (B, 49) for B = {n} state ids, got {codes.shape}")
-        if n and int(codes.max()) >= N_CODES:
-            raise ValueError(f"expand_resnet: view code {int(codes.max())} outside the vocabulary (< {N_CODES})")
         if n == 1 and isinstance(salt, (int, np.integer)):  # Python integers beat numpy's per-call overhead
             pattern = self._patterns[mix_int(salt, ids[0]) % N_VARIANT_PATTERNS]
             return (codes[0] * np.intp(N_IMAGE_VARIANTS) + pattern)[None]
@@ -155,7 +154,11 @@ class FeatureTables:
         """
         rows = self.cell_rows(view_codes, state_ids, salt)
         n = len(rows)
-        x = self._variants.take(rows, axis=0)  # (B, 49, 512)
+        try:
+            x = self._variants.take(rows, axis=0)  # (B, 49, 512)
+        except IndexError:  # a code >= N_CODES lands past the table's end
+            raise ValueError(f"expand_resnet: view code {int(np.max(view_codes))} outside the vocabulary "
+                             f"(< {N_CODES})") from None
         return x.transpose(0, 2, 1).reshape(n, IMAGE_CHANNELS, GRID, GRID)
 
     # ---- detection appearance ------------------------------------------------------------------------------
