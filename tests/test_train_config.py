@@ -150,11 +150,14 @@ def test_resume_takes_the_runs_own_data_and_options_may_follow_the_flags(tmp_pat
 
 
 def test_paper_and_quick_presets_share_the_studied_schedule():
-    from mtnav.train.config import LEARNING_SCHEDULE
+    from mtnav.train.config import LEARNING_SCHEDULE, QUICK_BATCH
 
-    for name in ("paper", "quick"):
-        cfg = train_config(name)
-        assert {k: getattr(cfg, k) for k in LEARNING_SCHEDULE} == LEARNING_SCHEDULE, name
+    paper, quick = train_config("paper"), train_config("quick")
+    assert {k: getattr(paper, k) for k in LEARNING_SCHEDULE} == LEARNING_SCHEDULE
+    # quick: the same schedule in a wider batch, with the same samples (so the same updates) per env step
+    assert {k: getattr(quick, k) for k in LEARNING_SCHEDULE} == {**LEARNING_SCHEDULE, **QUICK_BATCH}
+    assert quick.num_envs * quick.rollout == paper.num_envs * paper.rollout == 640
+    assert (quick.num_envs, quick.rollout) == (128, 5)
     assert LEARNING_SCHEDULE["lr"] == 7e-4 and LEARNING_SCHEDULE["num_envs"] == 32
     assert train_config("paper").total_episodes == 3_000_000 and train_config("paper").model_config().size == "paper"
     a3c = train_config("paper", ["trainer=a3c", "lr=1e-4", "adam_eps=1e-3", "amsgrad=true"])  # the paper's own

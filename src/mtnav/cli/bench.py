@@ -30,6 +30,8 @@ def register(sub: argparse._SubParsersAction) -> None:
                    help="train only: the training preset both trainers run (default paper)")
     p.add_argument("--hog", action="store_true",
                    help="train only: also measure the batched trainer beside a deliberate CPU hog (a busy machine)")
+    p.add_argument("--procs", type=int, default=None, metavar="N",
+                   help="train only: also measure the batched trainer as N one-thread ranks (mtnav train --procs N)")
     p.add_argument("options", nargs="*", metavar="key=value",
                    help="train only: training options for the batched trainer, e.g. precision=fp32 num_envs=64")
     p.set_defaults(func=run)
@@ -43,8 +45,8 @@ def _resolve(name: str) -> Callable[[argparse.Namespace], dict]:
 def run(args: argparse.Namespace) -> int:
     if args.options and args.name != "train":
         raise OptionError(f"only `mtnav bench train` takes key=value options, got {' '.join(args.options)}")
-    if (args.preset or args.hog) and args.name != "train":
-        raise OptionError("only `mtnav bench train` takes --preset and --hog")
+    if (args.preset or args.hog or args.procs) and args.name != "train":
+        raise OptionError("only `mtnav bench train` takes --preset, --hog and --procs")
     figures = _resolve(args.name)(args)
     print(json.dumps(figures, sort_keys=True))
     return 0

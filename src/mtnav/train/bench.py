@@ -4,7 +4,10 @@
 each rate the bench prints the arithmetic bound: the FLOPs of one environment step's forward and backward pass
 (counted by ``torch.utils.flop_counter`` on the preset's model) against the matmul rate this machine reaches
 (a 1024³ matmul in the preset's precision, on the trainer's threads), so ``fraction_of_bound`` says how much of
-the hardware the trainer uses.
+the hardware the trainer uses. It also times the env's share of the window: ``model_only_steps_per_s`` is the
+rate an environment that cost nothing would leave, the ceiling of the model's step as implemented. ``--procs N``
+measures the batched trainer as N one-thread ranks too (the layout of ``mtnav train --procs N``), with its own
+env share.
 
 Targets (issue #5), ``paper`` preset on the machine's cores (the batched trainer with its 32 environments and
 ``precision=auto``: bf16 matmuls where the CPU has AVX512-BF16/AMX or on a GPU; A3C in float32 as the paper ran it): the batched trainer >= 500 environment steps/s and
@@ -77,7 +80,7 @@ def bench_batched(data: str, seconds: float, overrides: list[str], preset: str =
     trainer = BatchedTrainer(cfg)
     validator = Validator(trainer.dataset, cfg)  # a training process also holds the val scenes
     try:
-        rate = _steady_rate(trainer, seconds)
+        rate, env_share = _steady(trainer, seconds)
     finally:
         trainer.env.close()  # env worker processes, if any
     _, flops = step_flops(trainer.model_cfg)
@@ -86,6 +89,7 @@ def bench_batched(data: str, seconds: float, overrides: list[str], preset: str =
             "compiled": trainer.step.compiled, "threads_used": torch.get_num_threads(),
             "flops_per_step": round(flops), "matmul_gflops": round(peak / 1e9, 1),
             "bound_steps_per_s": round(peak / flops, 1), "fraction_of_bound": round(rate * flops / peak, 4),
+            "env_share": round(env_share, 4), "model_only_steps_per_s": round(rate / max(1.0 - env_share, 1e-9), 1),
             "precision": "bf16" if trainer.bf16 else "fp32",
             "scenes_loaded": len(trainer.scenes) + len(validator.env.bank.names), "threads": cfg.threads or default_threads()}
 
@@ -93,18 +97,45 @@ def bench_batched(data: str, seconds: float, overrides: list[str], preset: str =
 def _steady_rate(trainer: Any, seconds: float) -> float:
     """Env steps/s of whole updates after two warm-up updates (the first compiles, where the step is compiled;
     the second runs every graph once more, so no compile falls inside the measured window)."""
+    return _steady(trainer, seconds)[0]
+
+
+def _steady(trainer: Any, seconds: float) -> tuple[float, float]:
+    """(env steps/s, share of the window spent in ``env.step``) of whole updates after two warm-up updates.
+
+    The env's share says what an environment that cost nothing would leave: ``rate / (1 - share)`` is the
+    ceiling of the model's step (policy, backward, optimizer) in this process.
+    """
     per_update = trainer.cfg.rollout * trainer.cfg.num_envs
     for _ in range(2):
         trainer.collect()
         trainer.update()
-    steps, t0 = 0, time.perf_counter()
-    while time.perf_counter() - t0 < seconds:
-        trainer.collect()
-        trainer.update()
-        if trainer.governor is not None:
-            trainer.governor.tick()
-        steps += per_update
-    return steps / (time.perf_counter() - t0)
+    env = trainer.env
+    env_step, own, in_env = env.step, "step" in vars(env), [0.0]
+
+    def timed_step(actions: Any) -> Any:
+        t = time.perf_counter()
+        try:
+            return env_step(actions)
+        finally:
+            in_env[0] += time.perf_counter() - t
+
+    env.step = timed_step
+    try:
+        steps, t0 = 0, time.perf_counter()
+        while time.perf_counter() - t0 < seconds:
+            trainer.collect()
+            trainer.update()
+            if trainer.governor is not None:
+                trainer.governor.tick()
+            steps += per_update
+        total = time.perf_counter() - t0
+    finally:
+        if own:
+            env.step = env_step
+        else:
+            del env.step  # the instance attribute: the class's method again
+    return steps / total, in_env[0] / total
 
 
 def _spin(seconds: float) -> None:  # the hog: one un-niced busy Python process
@@ -144,6 +175,54 @@ def bench_hog(data: str, seconds: float, overrides: list[str], preset: str) -> d
     return out
 
 
+def _rank_rate(rank: int, world: int, port: int, data: str, seconds: float, overrides: list[str], preset: str,
+               results: Any) -> None:
+    """One rank of :func:`bench_procs` (a spawned process): its steady rate times the ranks, and its env share,
+    to ``results``."""
+    import torch.distributed as dist
+
+    from mtnav.train.batched import BatchedTrainer
+    from mtnav.train.config import train_config
+
+    dist.init_process_group("gloo", init_method=f"tcp://127.0.0.1:{port}", rank=rank, world_size=world)
+    try:
+        cfg = train_config(preset, [f"data={data}", "total_steps=1000000000", "progress=false", "threads=1",
+                                    *overrides])
+        trainer = BatchedTrainer(cfg)
+        try:
+            rate, env_share = _steady(trainer, seconds)
+        finally:
+            trainer.env.close()
+        if rank == 0:  # the ranks step in lockstep: every update all-reduces their gradients
+            results.put((rate * world, env_share))
+    finally:
+        dist.destroy_process_group()
+
+
+def bench_procs(data: str, seconds: float, overrides: list[str], preset: str, procs: int) -> tuple[float, float]:
+    """(env steps/s, rank 0's env share) of the batched trainer as ``procs`` ranks of one thread each, the layout
+    of ``mtnav train --procs N`` (gloo on this machine; an update averages the ranks' gradients)."""
+    import multiprocessing as mp
+    import socket
+
+    with socket.socket() as sock:  # a free port for the rendezvous
+        sock.bind(("127.0.0.1", 0))
+        port = sock.getsockname()[1]
+    ctx = mp.get_context("spawn")
+    results = ctx.Queue()
+    ranks = [ctx.Process(target=_rank_rate, args=(r, procs, port, data, seconds, overrides, preset, results))
+             for r in range(procs)]
+    for r in ranks:
+        r.start()
+    for r in ranks:
+        r.join()
+    bad = [r.exitcode for r in ranks if r.exitcode != 0]
+    if bad:
+        raise RuntimeError(f"bench train --procs {procs}: a rank exited with code {bad[0]} (its error is above)")
+    rate, env_share = results.get(timeout=5)
+    return round(float(rate), 1), round(float(env_share), 4)
+
+
 def bench_a3c(data: str, seconds: float, preset: str = "paper") -> dict[str, Any]:
     from mtnav.train.a3c import A3CTrainer
     from mtnav.train.config import train_config
@@ -157,11 +236,17 @@ def bench_a3c(data: str, seconds: float, preset: str = "paper") -> dict[str, Any
 
 
 def bench_train(data: str | Path, seconds: float = 30.0, overrides: list[str] | None = None,
-                preset: str = "paper", hog: bool = False) -> dict[str, Any]:
-    """Both trainers on ``data``; ``overrides`` (key=value) change the batched trainer's config only."""
+                preset: str = "paper", hog: bool = False, procs: int = 1) -> dict[str, Any]:
+    """Both trainers on ``data``; ``overrides`` (key=value) change the batched trainer's config only; ``procs`` > 1
+    also measures the batched trainer as that many one-thread ranks."""
     overrides = list(overrides or [])
     b = bench_batched(str(data), seconds, overrides, preset)
     rss = _peak_rss_mb()
+    if procs > 1:
+        b["procs"] = procs
+        b["procs_steps_per_s"], b["procs_env_share"] = bench_procs(str(data), seconds, overrides, preset, procs)
+        b["procs_model_only_steps_per_s"] = round(b["procs_steps_per_s"] / max(1.0 - b["procs_env_share"], 1e-9), 1)
+        b["procs_speedup"] = round(b["procs_steps_per_s"] / max(b["batched_steps_per_s"], 1e-9), 2)
     if hog:
         b.update(bench_hog(str(data), seconds, overrides, preset))
         b["hog_slowdown"] = round(b["batched_steps_per_s"] / max(b["hog_steps_per_s"], 1e-9), 2)
@@ -181,6 +266,13 @@ def bench_train(data: str | Path, seconds: float = 30.0, overrides: list[str] | 
     print(f"  batched A2C  {b['batched_steps_per_s']:8.1f} env steps/s  ({100 * b['fraction_of_bound']:.1f} % of the "
           f"bound; target >= {TARGETS['batched_steps_per_s']:.0f}; {b['num_envs']} envs x {b['rollout']} steps, "
           f"{b['precision']} matmuls)")
+    print(f"  without the env {b['model_only_steps_per_s']:8.1f} env steps/s  (the env took "
+          f"{100 * b['env_share']:.1f} % of the window: what this model step allows in one process)")
+    if procs > 1:
+        print(f"  as {procs} ranks  {out['procs_steps_per_s']:8.1f} env steps/s  (`mtnav train --procs {procs}`: one "
+              f"thread each, {b['num_envs']} envs a rank; {out['procs_speedup']:.2f}x one process)")
+        print(f"  ... without the env {b['procs_model_only_steps_per_s']:8.1f} env steps/s  (the env took "
+              f"{100 * b['procs_env_share']:.1f} % of rank 0's window)")
     print(f"  A3C          {a['a3c_steps_per_s']:8.1f} env steps/s  ({100 * out['a3c_fraction_of_bound']:.2f} % of the "
           f"bound; {a['a3c_workers']} workers, fp32 as the paper's)")
     print(f"  ratio        {out['ratio']:8.1f}x            (target >= {TARGETS['ratio']:.0f}x)")
@@ -203,11 +295,14 @@ def bench_train_cli(args: argparse.Namespace) -> dict[str, Any]:
     options = list(getattr(args, "options", None) or [])
     preset = getattr(args, "preset", None) or "paper"
     hog = bool(getattr(args, "hog", False))
+    procs = int(getattr(args, "procs", None) or 1)
     if preset not in ("quick", "paper"):
         raise OptionError(f"--preset must be quick or paper, got {preset!r}")
+    if procs < 1:
+        raise OptionError(f"--procs must be >= 1, got {procs}")
     if data is not None and Path(data).is_dir():
-        return bench_train(data, seconds, options, preset, hog)
+        return bench_train(data, seconds, options, preset, hog, procs)
     from mtnav.testing.datasets import build_test_dataset
 
     with tempfile.TemporaryDirectory(prefix="mtnav-bench-") as tmp:
-        return bench_train(build_test_dataset(Path(tmp) / "ds"), seconds, options, preset, hog)
+        return bench_train(build_test_dataset(Path(tmp) / "ds"), seconds, options, preset, hog, procs)

@@ -23,8 +23,9 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--procs", type=int, default=1, metavar="N",
                    help="train as N ranks on this machine (torchrun --standalone), one thread each unless threads= "
                         "is given: on a CPU two one-thread ranks train faster than one two-thread process (on 2 "
-                        "cores 1.5x for quick, 1.3x for paper); an update then averages N x num_envs environments, "
-                        "so a run makes 1/N of the updates per env step (default: 1)")
+                        "cores 1.2x for quick, 1.3x for paper); an update then averages N x num_envs environments, "
+                        "so a run makes 1/N of the updates per env step and learns less per step before its "
+                        "plateau (default: 1)")
     p.set_defaults(func=run)
 
 

@@ -252,6 +252,14 @@ def split_overrides(items: Iterable[str]) -> tuple[dict[str, Any], dict[str, Any
 LEARNING_SCHEDULE: dict[str, Any] = dict(trainer="a2c", num_envs=32, rollout=20, lr=7e-4, adam_eps=1e-5, amsgrad=False,
                                          gae_lambda=0.95, max_grad_norm=10.0)
 
+# `quick` steps the same 640 samples an update as 128 environments x 5 steps: each kernel of the small model's
+# step then runs on 4x the batch, 1.35-1.53x faster on 2 CPU cores (`mtnav bench train --preset quick`), and the
+# updates per env step stay the same. Checked against 32 x 20 at equal steps, 2 seeds, best-on-val on 1,000 val
+# episodes (docs/results/speed/): MT at 2M SR 82.0 +- 0.2 against 82.4 +- 0.5, DOA at 1.5M 33.7 +- 1.3 against
+# 33.1 +- 7.8. At the paper's size it learned less by 400k steps (SR 34.9 +- 4.8 against 56.2 +- 0.0), so
+# `paper` keeps 32 x 20, and `quick size=paper` wants `num_envs=32 rollout=20` too.
+QUICK_BATCH: dict[str, Any] = dict(num_envs=128, rollout=5)
+
 # `paper`: the seed's settings (3M episodes, R_MA in the first 0.2M, the paper-size MT model) on the batched trainer
 # with that schedule, bf16 matmuls where the hardware runs them fast; `trainer=a3c workers=18 lr=1e-4 adam_eps=1e-3
 # amsgrad=true gae_lambda=1 max_grad_norm=100` is the paper's own trainer. `quick`: the `small` model on the same
@@ -260,7 +268,7 @@ LEARNING_SCHEDULE: dict[str, Any] = dict(trainer="a2c", num_envs=32, rollout=20,
 TRAIN_PRESETS: dict[str, dict[str, Any]] = {
     "paper": dict(model="paper", **LEARNING_SCHEDULE, precision="auto", total_episodes=3_000_000,
                   val_interval=2_000_000, val_episodes=250, ckpt_interval=1_000_000),
-    "quick": dict(model="small", **LEARNING_SCHEDULE, total_steps=2_000_000, val_interval=250_000,
+    "quick": dict(model="small", **{**LEARNING_SCHEDULE, **QUICK_BATCH}, total_steps=2_000_000, val_interval=250_000,
                   val_episodes=50, ckpt_interval=250_000,
                   model_overrides={"rma_episodes": 2_000, "dropout": 0.0}),
 }

@@ -6,6 +6,8 @@
 # here) trains 400k steps, validated every 100k: as far as the budget goes. Two seeds, two runs side by side (one
 # core each). The final evaluation is each run's best-on-val checkpoint on 250 val episodes of each room type
 # (1,000), as the quickstart evaluates; benchmarks/curves_test.py evaluates the same checkpoints on test.
+# Paper-size MT keeps the studied 32 envs x 20 steps: the quick preset's wider 128 x 5 was checked for the small
+# model, and at the paper size it learned less by 400k steps (docs/results/speed/).
 description: learning curves to MT's plateau (small model; 1.5M steps a run, MT 2M, paper-size MT 400k; 2 seeds; val only)
 seeds: [0, 1]
 jobs: 2
@@ -17,7 +19,7 @@ train:
   model_options: {size: small}
 experiment_options:
   mt: {total_steps: 2000000}
-  mt_paper: {total_steps: 400000, val_interval: 100000, precision: auto}
+  mt_paper: {total_steps: 400000, val_interval: 100000, precision: auto, num_envs: 32, rollout: 20}
 eval:
   record_episodes: 10
 experiments: [random, baseline, it_st, doa, mt, mt_paper]
