@@ -19,6 +19,7 @@ warm-up (the first update; the A3C workers' start-up), so it is the steady rate 
 from __future__ import annotations
 
 import argparse
+import datetime
 import os
 import resource
 import tempfile
@@ -94,14 +95,10 @@ def bench_batched(data: str, seconds: float, overrides: list[str], preset: str =
             "scenes_loaded": len(trainer.scenes) + len(validator.env.bank.names), "threads": cfg.threads or default_threads()}
 
 
-def _steady_rate(trainer: Any, seconds: float) -> float:
-    """Env steps/s of whole updates after two warm-up updates (the first compiles, where the step is compiled;
-    the second runs every graph once more, so no compile falls inside the measured window)."""
-    return _steady(trainer, seconds)[0]
-
-
 def _steady(trainer: Any, seconds: float) -> tuple[float, float]:
-    """(env steps/s, share of the window spent in ``env.step``) of whole updates after two warm-up updates.
+    """(env steps/s, share of the window spent in ``env.step``) of whole updates after two warm-up updates (the
+    first compiles, where the step is compiled; the second runs every graph once more, so no compile falls inside
+    the measured window).
 
     The env's share says what an environment that cost nothing would leave: ``rate / (1 - share)`` is the
     ceiling of the model's step (policy, backward, optimizer) in this process.
@@ -164,7 +161,7 @@ def bench_hog(data: str, seconds: float, overrides: list[str], preset: str) -> d
             cfg = train_config(preset, [f"data={data}", "total_steps=1000000000", "progress=false", *overrides, *extra])
             trainer = BatchedTrainer(cfg)
             try:
-                out[label] = round(_steady_rate(trainer, seconds), 1)
+                out[label] = round(_steady(trainer, seconds)[0], 1)
             finally:
                 trainer.env.close()
             if label == "hog_steps_per_s":
@@ -184,7 +181,9 @@ def _rank_rate(rank: int, world: int, port: int, data: str, seconds: float, over
     from mtnav.train.batched import BatchedTrainer
     from mtnav.train.config import train_config
 
-    dist.init_process_group("gloo", init_method=f"tcp://127.0.0.1:{port}", rank=rank, world_size=world)
+    # a rank that fails to start leaves the other waiting in a collective: give up after a few minutes
+    dist.init_process_group("gloo", init_method=f"tcp://127.0.0.1:{port}", rank=rank, world_size=world,
+                            timeout=datetime.timedelta(seconds=300))
     try:
         cfg = train_config(preset, [f"data={data}", "total_steps=1000000000", "progress=false", "threads=1",
                                     *overrides])

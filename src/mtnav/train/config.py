@@ -263,7 +263,7 @@ QUICK_BATCH: dict[str, Any] = dict(num_envs=128, rollout=5)
 # `paper`: the seed's settings (3M episodes, R_MA in the first 0.2M, the paper-size MT model) on the batched trainer
 # with that schedule, bf16 matmuls where the hardware runs them fast; `trainer=a3c workers=18 lr=1e-4 adam_eps=1e-3
 # amsgrad=true gae_lambda=1 max_grad_norm=100` is the paper's own trainer. `quick`: the `small` model on the same
-# schedule for 2M steps, validated on 200 val episodes every 250k: the length the learning-curve study
+# schedule (in the wider batch above) for 2M steps, validated on 200 val episodes every 250k: the length the learning-curve study
 # (docs/results/curves/) shows still paying that fits 15 minutes on 2 CPU cores.
 TRAIN_PRESETS: dict[str, dict[str, Any]] = {
     "paper": dict(model="paper", **LEARNING_SCHEDULE, precision="auto", total_episodes=3_000_000,
