@@ -71,13 +71,19 @@ def matmul_rate(bf16: bool = False, size: int = 1024, seconds: float = 1.0) -> f
     return 2.0 * size**3 * n / (time.perf_counter() - t0)
 
 
+def _bench_config(preset: str, data: str, options: list[str]) -> Any:
+    """The training config a bench trains: ``preset`` on ``data``, never ending, silent, then ``options``."""
+    from mtnav.train.config import train_config
+
+    return train_config(preset, [f"data={data}", "total_steps=1000000000", "progress=false", *options])
+
+
 def bench_batched(data: str, seconds: float, overrides: list[str], preset: str = "paper") -> dict[str, Any]:
     from mtnav.train.batched import BatchedTrainer
-    from mtnav.train.config import train_config
 
     from mtnav.train.common import Validator
 
-    cfg = train_config(preset, [f"data={data}", "total_steps=1000000000", "progress=false", *overrides])
+    cfg = _bench_config(preset, data, overrides)
     trainer = BatchedTrainer(cfg)
     validator = Validator(trainer.dataset, cfg)  # a training process also holds the val scenes
     try:
@@ -149,7 +155,6 @@ def bench_hog(data: str, seconds: float, overrides: list[str], preset: str) -> d
     import multiprocessing as mp
 
     from mtnav.train.batched import BatchedTrainer
-    from mtnav.train.config import train_config
 
     out: dict[str, Any] = {}
     ctx = mp.get_context("spawn")
@@ -158,7 +163,7 @@ def bench_hog(data: str, seconds: float, overrides: list[str], preset: str) -> d
         hog.start()
         try:
             time.sleep(1.0)  # the hog is busy before the trainer looks at the cores
-            cfg = train_config(preset, [f"data={data}", "total_steps=1000000000", "progress=false", *overrides, *extra])
+            cfg = _bench_config(preset, data, [*overrides, *extra])
             trainer = BatchedTrainer(cfg)
             try:
                 out[label] = round(_steady(trainer, seconds)[0], 1)
@@ -179,14 +184,12 @@ def _rank_rate(rank: int, world: int, port: int, data: str, seconds: float, over
     import torch.distributed as dist
 
     from mtnav.train.batched import BatchedTrainer
-    from mtnav.train.config import train_config
 
     # a rank that fails to start leaves the other waiting in a collective: give up after a few minutes
     dist.init_process_group("gloo", init_method=f"tcp://127.0.0.1:{port}", rank=rank, world_size=world,
                             timeout=datetime.timedelta(seconds=300))
     try:
-        cfg = train_config(preset, [f"data={data}", "total_steps=1000000000", "progress=false", "threads=1",
-                                    *overrides])
+        cfg = _bench_config(preset, data, ["threads=1", *overrides])
         trainer = BatchedTrainer(cfg)
         try:
             rate, env_share = _steady(trainer, seconds)
@@ -224,11 +227,9 @@ def bench_procs(data: str, seconds: float, overrides: list[str], preset: str, pr
 
 def bench_a3c(data: str, seconds: float, preset: str = "paper") -> dict[str, Any]:
     from mtnav.train.a3c import A3CTrainer
-    from mtnav.train.config import train_config
 
     workers = default_threads()
-    cfg = train_config(preset, [f"data={data}", "trainer=a3c", f"workers={workers}", "total_steps=1000000000",
-                                "progress=false", "precision=fp32"])
+    cfg = _bench_config(preset, data, ["trainer=a3c", f"workers={workers}", "precision=fp32"])
     trainer = A3CTrainer(cfg)
     out = trainer.measure(seconds)
     return {"a3c_steps_per_s": round(out, 2), "a3c_workers": workers}
