@@ -232,3 +232,55 @@ def test_episode_lists_are_shuffled_so_any_prefix_spans_the_scenes():
     assert sorted(out) == sorted(eps)  # the same episodes, each once
     assert {s for s, _ in out[:25]} == {s for s, _ in eps} == {s for s, _ in out[:250]}
     assert out == shuffled_episodes(eps, 0, "val", "kitchen") != shuffled_episodes(eps, 1, "val", "kitchen")
+
+
+def _listed(root) -> list[str]:
+    return [s["name"] for s in json.loads((root / "manifest.json").read_text())["scenes"]]
+
+
+def test_a_killed_build_leaves_a_manifest_of_built_scenes_only(tmp_path, monkeypatch):
+    """A build killed after its first scene left a manifest naming every scene it was to build, and a later build
+    of another subset then reported success over a dataset that `data check` found broken. The manifest now
+    lists a scene once it is complete, never before; a later build merges and names what was left unfinished."""
+    import mtnav.offline.build as build
+
+    root = tmp_path / "d"
+    real = build.build_one
+
+    def killed_in(name, *args):
+        if name == "FloorPlan424":  # the process dies while writing this scene's files
+            (root / name).mkdir(exist_ok=True)
+            (root / name / "graph.json").write_text("{")
+            raise RuntimeError("killed")
+        return real(name, *args)
+
+    opts = dict(episodes_per_scene=0, workers=1, grids="reconstructed")
+    monkeypatch.setattr(build, "build_one", killed_in)
+    with pytest.raises(RuntimeError, match="killed"):
+        build_dataset(root, BuildOptions(scenes=["FloorPlan402", "FloorPlan424"], **opts))
+    assert _listed(root) == ["FloorPlan402"]
+    monkeypatch.setattr(build, "build_one", real)
+    with pytest.warns(UserWarning, match="1 scene folder.*left unfinished.*FloorPlan424"):
+        build_dataset(root, BuildOptions(scenes=["FloorPlan401"], **opts))
+    assert _listed(root) == ["FloorPlan402", "FloorPlan401"]
+    errors = [p for p in check_dataset(root) if p.severity == "error"]
+    assert errors and all(p.file.startswith(str(root / "FloorPlan424")) for p in errors)  # the unfinished one only
+    build_dataset(root, BuildOptions(scenes=["FloorPlan424"], **opts))
+    assert _listed(root) == ["FloorPlan402", "FloorPlan401", "FloorPlan424"]
+    assert [p for p in check_dataset(root) if p.severity == "error"] == []
+
+
+def test_scenes_an_older_build_listed_but_never_built_are_dropped(tmp_path):
+    """Manifests written by a killed build of an older mtnav name scenes that are not there: the next build lists
+    only what is complete, in the order the manifest had."""
+    root = tmp_path / "d"
+    opts = dict(episodes_per_scene=0, workers=1, grids="reconstructed")
+    build_dataset(root, BuildOptions(scenes=["FloorPlan402"], **opts))
+    manifest = json.loads((root / "manifest.json").read_text())
+    manifest["scenes"].insert(0, {"name": "FloorPlan403", "room_type": "bathroom"})
+    manifest["build"]["splits"]["train"].insert(0, "FloorPlan403")
+    (root / "manifest.json").write_text(json.dumps(manifest))
+    build_dataset(root, BuildOptions(scenes=["FloorPlan401"], **opts))
+    assert _listed(root) == ["FloorPlan402", "FloorPlan401"]
+    splits = json.loads((root / "manifest.json").read_text())["build"]["splits"]
+    assert splits["train"] == ["FloorPlan402", "FloorPlan401"]

@@ -40,3 +40,64 @@ def test_real_readings_are_sane():
         return
     assert ticks[0] >= 0 and ticks[1] >= 0
     assert 1 <= free_cores(0.05) <= len(os.sched_getaffinity(0))
+
+
+def _fake_proc(root, processes, busy=1000):
+    """A /proc of ``processes``: pid -> (ppid, comm, cmdline, utime, stime, cutime, cstime)."""
+    (root / "stat").write_text(f"cpu  {busy} 0 0 5000 0 0 0 0 0 0\ncpu0 ...\n")
+    for pid, (ppid, comm, cmdline, *ticks) in processes.items():
+        d = root / str(pid)
+        d.mkdir()
+        fields = ["S", str(ppid), *["0"] * 9, *map(str, ticks)] + ["0"] * 30
+        (d / "stat").write_text(f"{pid} ({comm}) {' '.join(fields)}\n")
+        (d / "cmdline").write_bytes("\0".join(cmdline.split()).encode() + b"\0")
+    return root
+
+
+def test_the_compilers_this_process_runs_count_as_its_own_use_and_other_children_do_not(tmp_path):
+    sidecar = "/venv/bin/python /venv/lib/torch/_inductor/compile_worker/__main__.py --workers=2 --parent=100"
+    proc = _fake_proc(tmp_path, {
+        100: (1, "python", "python -m mtnav.cli.main train quick", 5, 1, 2, 0),  # this trainer: 8
+        101: (100, "python", sidecar, 4, 1, 3, 2),  # Inductor's compile sidecar: 10
+        102: (101, "python", sidecar, 15, 5, 0, 0),  # one of its pool workers (forked: same command line): 20
+        103: (102, "cc1plus", "/usr/lib/gcc/x86_64-linux-gnu/12/cc1plus -O3 k.cpp", 7, 0, 0, 0),  # 7
+        104: (100, "g++-12", "g++-12 -shared -O3 wrapper.cpp", 2, 1, 0, 0),  # a compiler it runs itself: 3
+        105: (100, "python", "python -c spin", 50, 0, 0, 0),  # a hog it started: another user
+        200: (1, "g++", "g++ y.cpp", 99, 0, 0, 0),  # somebody else's compiler
+    })
+    busy, own = cpu_ticks(proc, pid=100)
+    assert busy == 1000
+    assert own == 8 + 10 + 20 + 7 + 3  # not the hog's 50, not pid 200's 99
+
+
+def _busy_child(script, cpu_s):
+    """A child that burns ``cpu_s`` of CPU, says so, and then sleeps; its ticks spent."""
+    import subprocess
+    import sys
+
+    code = (f"import time\nwhile time.process_time() < {cpu_s}: pass\nprint('done', flush=True)\ntime.sleep(60)\n")
+    script.parent.mkdir(parents=True, exist_ok=True)
+    script.write_text(code)
+    return subprocess.Popen([sys.executable, str(script)], stdout=subprocess.PIPE, text=True)
+
+
+def test_a_real_compile_worker_child_is_counted_as_this_process_and_a_plain_child_is_not(tmp_path):
+    if cpu_ticks() is None:
+        return  # not Linux
+    from pathlib import Path
+
+    for script, counted in ((tmp_path / "torch" / "_inductor" / "compile_worker" / "__main__.py", True),
+                            (tmp_path / "hog.py", False)):
+        before = cpu_ticks()
+        child = _busy_child(script, 0.5)
+        try:
+            assert child.stdout.readline().strip() == "done"
+            after = cpu_ticks()
+            f = Path(f"/proc/{child.pid}/stat").read_text().rsplit(")", 1)[1].split()
+            child_ticks = int(f[11]) + int(f[12])
+        finally:
+            child.kill()
+            child.wait()
+        assert child_ticks >= 0.4 * HZ
+        own = after[1] - before[1]
+        assert (own >= child_ticks) if counted else (own < child_ticks), (script.name, own, child_ticks)

@@ -87,8 +87,8 @@ def test_cells_need_compact_scenes(tmp_path):
     dense = dense_from_store(CompactStore(compact_for(scene), t, scene_salt("FloorPlan1")))
     t.save(tmp_path / FEATURE_TABLES_FILE)
     write_scene(tmp_path / "FloorPlan1", scene, dense=dense)
-    write_manifest(tmp_path, Manifest(source="thor", seed=3, scenes={"FloorPlan1": "kitchen"}, features="dense",
-                                      noise={"image_noise": 0.3}, build={"by": "test"}))
+    write_manifest(tmp_path, Manifest(source="thor", seed=t.seed, scenes={"FloorPlan1": "kitchen"}, features="dense",
+                                      noise=t.noise.to_dict(), build={"by": "test"}))  # the tables' own
     provider = SceneProvider(OfflineDataset(tmp_path))
     with pytest.raises(ValueError, match="cells=True needs compact scenes"):
         VectorObjectNavEnv(provider, 2, train_scenes=["FloorPlan1"], cells=True)

@@ -72,6 +72,17 @@ def test_first_n_per_room_and_skips_are_counted(tmp_path):
     assert r["listed"] == 2 and r["evaluated"] == 2 and r["skipped"] == {}
 
 
+def test_more_episodes_than_a_list_holds_is_said(toy_data):
+    """`--episodes 100000` ran the whole list without a word; now one warning names each list and its size."""
+    with pytest.warns(UserWarning, match=r"^100000 episodes asked per list, but kitchen_val_22.json holds 4, "
+                                         r"living_room_val_22.json holds 4: each such list is run whole$"):
+        r = evaluate(toy_data, "oracle", "val", episodes=100000)
+    assert r["evaluated"] == 8
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")  # exactly what the lists hold: nothing to say
+        assert evaluate(toy_data, "oracle", "val", episodes=4)["evaluated"] == 8
+
+
 def test_nothing_runnable_is_an_error(tmp_path):
     root = write_toy_dataset(tmp_path / "d", SCENES[:1], episodes=[("FloorPlan21", "0.00|0.00|90|0", "Toaster")])
     with pytest.warns(UserWarning), pytest.raises(ValueError, match="none of the 1 val episodes"):

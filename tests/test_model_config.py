@@ -131,14 +131,21 @@ PAPER_CHECKPOINT_CONFIG = {
 
 def test_stored_flat_configs_load_and_the_thinkings_options_read_as_attributes() -> None:
     cfg = ModelConfig.from_dict({**PAPER_CHECKPOINT_CONFIG, "tamsa_norm": "none", "intuition_target": True})
-    assert cfg == preset_config("paper", ["tamsa_norm=none", "intuition_target=true"])
+    assert cfg == preset_config("paper", ["tamsa_norm=none", "intuition_target=true", "rma_episodes=200000"])
     assert cfg.tamsa_norm == "none" and cfg.intuition_target and cfg.search_heads == 8
-    assert set(cfg.to_dict()) == set(PAPER_CHECKPOINT_CONFIG)
-    assert ModelConfig.from_dict(PAPER_CHECKPOINT_CONFIG) == ModelConfig()
+    assert set(cfg.to_dict()) == set(PAPER_CHECKPOINT_CONFIG) | {"done_gate"}
+    assert ModelConfig.from_dict(PAPER_CHECKPOINT_CONFIG) == ModelConfig(rma_episodes=200_000)
     assert cfg.replace(tamsa_norm="softmax", lstm_hidden=64).to_dict() == {
-        **PAPER_CHECKPOINT_CONFIG, "intuition_target": True, "lstm_hidden": 64}
+        **PAPER_CHECKPOINT_CONFIG, "intuition_target": True, "lstm_hidden": 64, "done_gate": "release"}
     with pytest.raises(ConfigError, match="'tamsa_norm' is 'raw'; choose one of softmax, none"):
         preset_config("mt", ["tamsa_norm=raw"])
     with pytest.raises(AttributeError, match="no attribute or model option 'colour'"):
         _ = cfg.colour
 
+
+
+def test_a_checkpoint_from_before_the_done_gate_keeps_the_rule_it_was_trained_with() -> None:
+    old = ModelConfig.from_stored(PAPER_CHECKPOINT_CONFIG)  # stored before `done_gate` existed
+    assert old.done_gate == "boost" and old.rma_episodes == 200_000
+    new = ModelConfig.from_stored(ModelConfig().to_dict())
+    assert new == ModelConfig() and new.done_gate == "release"

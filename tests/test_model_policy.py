@@ -9,6 +9,7 @@ from mtnav.constants import DONE
 from mtnav.models import preset_config, preset_names
 from mtnav.models.policy import ThinkingPolicy, build_policy
 from mtnav.models.baselines import RandomPolicy
+from mtnav.models.config import ConfigError
 from mtnav.models.observation import dummy_observation
 from mtnav.models.summary import model_parts
 
@@ -110,19 +111,38 @@ def test_mtc_off_passes_thinking_outputs_unchanged() -> None:
     assert torch.equal(outputs["intuition"], model.encoders["intuition"](o))
 
 
-def test_done_logit_scaling_is_the_default_and_zero_turns_it_off() -> None:
-    scaled = small_model().eval()  # the release's 0.58 by default
-    assert scaled.cfg.done_logit_scale == 0.58
+def _gated_and_plain(gate: list[str]) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
+    """Logits of a small MT model with the Done gate ``gate`` and of the same weights without it, for three
+    observations whose target is detected with confidence 0, 0.5 and 1."""
+    gated = small_model(extra=gate).eval()
     plain = small_model(extra=["done_logit_scale=0"]).eval()
-    plain.load_state_dict(scaled.state_dict())
+    plain.load_state_dict(gated.state_dict())
+    with torch.no_grad():  # Done logits of both signs, so that the gate's effect on each shows
+        plain.actor.bias[DONE] = gated.actor.bias[DONE] = 1.5
     o = observation(plain, 3)
     o["objects"][:, :, 260] = 0.0
-    o["objects"][torch.arange(3), o["target"], 260] = torch.tensor([0.0, 0.5, 1.0])
-    a = scaled(o, scaled.initial_state(3))[0]
-    b = plain(o, plain.initial_state(3))[0]
+    conf = torch.tensor([0.0, 0.5, 1.0])
+    o["objects"][torch.arange(3), o["target"], 260] = conf
+    return gated(o, gated.initial_state(3))[0], plain(o, plain.initial_state(3))[0], conf
+
+
+def test_the_release_done_gate_is_the_default() -> None:
+    assert small_model().cfg.done_gate == "release" and small_model().cfg.done_logit_scale == 0.58
+    a, b, conf = _gated_and_plain([])
     assert torch.allclose(a[:, :DONE], b[:, :DONE])
-    # Done logit x (1 + 0.58 x confidence): unchanged where the target is not detected
-    assert torch.allclose(a[:, DONE], b[:, DONE] * (1 + 0.58 * torch.tensor([0.0, 0.5, 1.0])))
+    # izilu/MT models/baseline.py: actor_out * (0.58 * c on Done, 1 elsewhere): exactly 0 when undetected
+    assert a[0, DONE] == 0.0 and b[0, DONE] != 0.0
+    assert torch.allclose(a[:, DONE], b[:, DONE] * 0.58 * conf)
+
+
+def test_the_boost_gate_and_off() -> None:
+    a, b, conf = _gated_and_plain(["done_gate=boost"])
+    assert torch.allclose(a[:, :DONE], b[:, :DONE])
+    assert torch.allclose(a[:, DONE], b[:, DONE] * (1 + 0.58 * conf))  # unchanged where undetected
+    off, plain, _ = _gated_and_plain(["done_gate=off"])
+    assert torch.equal(off, plain)
+    with pytest.raises(ConfigError, match="'done_gate' is 'sometimes'; choose one of release, boost, off"):
+        small_model(extra=["done_gate=sometimes"])
 
 
 def _baseline_outputs(extra: list[str]) -> tuple[torch.Tensor, torch.Tensor]:

@@ -33,7 +33,7 @@ def test_summary_names_the_inputs_and_the_whole_config(capsys) -> None:
 
     assert main(["model", "summary", "baseline", "size=small"]) == 0
     last = json.loads(capsys.readouterr().out.strip().splitlines()[-1])
-    assert last["inputs"] == {"image": "intuition", "objects": "done_logit_scale"}  # the target's confidence
+    assert last["inputs"] == {"image": "intuition", "objects": "done_gate"}  # the target's confidence
     assert last["config"] == preset_config("baseline", ["size=small"]).to_dict()
     assert main(["model", "summary", "baseline", "size=small", "intuition_target=true", "done_logit_scale=0"]) == 0
     last = json.loads(capsys.readouterr().out.strip().splitlines()[-1])

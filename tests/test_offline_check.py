@@ -6,6 +6,7 @@ import json
 
 import h5py
 import numpy as np
+import pytest
 
 from mtnav.offline.check import check_dataset
 from mtnav.offline.compact import CompactStore
@@ -201,3 +202,39 @@ def test_cli_max_problems_must_not_be_negative(tmp_path, capsys):
     assert main(["data", "check", str(root), "--max-problems", "0"]) == 1  # FloorPlan4 has no folder
     out = capsys.readouterr()
     assert out.out.splitlines()[0] == "... and 1 more" and "1 error(s)" in out.err  # then the grid sources
+
+
+def _refusal(root, scene):
+    from mtnav.offline.errors import DatasetError
+    from mtnav.offline.reader import OfflineDataset
+
+    with pytest.raises(DatasetError) as e:
+        OfflineDataset(root).open_scene(scene)
+    return str(e.value)
+
+
+def test_the_reader_refuses_what_check_reports_as_an_error(tmp_path):
+    """Eval and train open scenes through OfflineDataset: a NaN map or a DETR row labelled 0 in a dense store, and
+    a complete scene the manifest does not list, are refused there with check's own message."""
+    from mtnav.contracts import DETR_LABEL_COL
+
+    root = tmp_path / "ds"
+    scenes = _build(root)
+    keys = scenes["FloorPlan2"].keys
+    resnet, detr = root / "FloorPlan2" / "resnet18_featuremap.hdf5", root / "FloorPlan2" / "detr_features_22cls.hdf5"
+    with h5py.File(resnet, "r+") as f:
+        f[keys[5]][0, 7, 3, 3] = np.nan
+    with h5py.File(detr, "r+") as f:
+        row = next(k for k in keys if f[k].shape[0])
+        f[row][0, DETR_LABEL_COL] = 0
+    errors = [str(p).removeprefix("error: ") for p in check_dataset(root)
+              if p.severity == "error" and p.file in (str(resnet), str(detr))]
+    assert errors[0] == f"{resnet} [{keys[5]}]: non-finite values (NaN or inf) in the feature map"
+    assert errors[1] == f"{detr} [{row}]: rows with a label outside 1..23 or non-finite values"
+    assert _refusal(root, "FloorPlan2") == errors[0]
+    with h5py.File(resnet, "r+") as f:
+        f[keys[5]][0, 7, 3, 3] = 0.0
+    assert _refusal(root, "FloorPlan2") == errors[1]
+    write_scene(root / "FloorPlan5", small_scene("FloorPlan5"), compact=compact_for(small_scene("FloorPlan5")))
+    unlisted = [str(p).removeprefix("error: ") for p in check_dataset(root) if p.key == "FloorPlan5"]
+    assert _refusal(root, "FloorPlan5") == unlisted[0]

@@ -132,3 +132,26 @@ def test_twin_differences_count_every_disagreement():
     assert twin_differences(eps, [Episode(e.scene, e.state, e.goal_object_type, e.task_data) for e in eps]) == []
     assert twin_differences(eps, other) == [2]
     assert twin_differences(eps, other[:4]) == [2, 4, 5]
+
+
+def test_goals_are_drawn_per_visible_instance_as_the_release_does():
+    """izilu/MT episodes/basic_episode.py picks an object of a target type among the scene's visible objects, so a
+    class is drawn in proportion to its instances: two Pots against one Fridge is 2/3 against 1/3."""
+    scene = small_scene()
+    eps = [e for e in draw_episodes(scene, 3000, np.random.default_rng(0)) if not e.state.startswith("2.00|2.00|")]
+    pots = sum(e.goal_object_type == "Pot" for e in eps) / len(eps)
+    assert abs(pots - 2 / 3) < 0.03  # binomial sd 0.009 at n ~ 2,600; a uniform class draw gives 1/2
+
+
+def test_draw_goal_weights_instances_or_classes():
+    from mtnav.env.episodes import draw_goal
+
+    reachable = np.zeros(22, bool)
+    reachable[[3, 7]] = True
+    instances = np.zeros(22, int)
+    instances[[3, 7, 9]] = [3, 1, 5]  # class 9 has instances but is not reachable from this start
+    rng = np.random.default_rng(1)
+    by_instance = [draw_goal(rng, reachable, instances, "instance") for _ in range(4000)]
+    by_class = [draw_goal(rng, reachable, instances, "class") for _ in range(4000)]
+    assert set(by_instance) == set(by_class) == {3, 7}
+    assert abs(by_instance.count(3) / 4000 - 0.75) < 0.03 and abs(by_class.count(3) / 4000 - 0.5) < 0.03

@@ -40,7 +40,7 @@ def built(tmp_path):
     for kind in ("c", "d"):
         write_manifest(tmp_path / kind, Manifest(source="thor", seed=3, scenes={"FloorPlan1": "kitchen"},
                                                  features="compact" if kind == "c" else "dense",
-                                                 noise={"image_noise": 0.3}, build={"by": "test"}))
+                                                 noise=t.noise.to_dict(), build={"by": "test"}))  # the tables' own
     episodes = draw_episodes(scene, 20, np.random.default_rng(0))
     write_episodes(tmp_path / "c", "kitchen", "val", episodes)
     return tmp_path, scene, cf, episodes
@@ -112,7 +112,7 @@ def test_field_files_hold_what_the_peers_expect(built):
 def test_manifest_and_episodes_round_trip(built):
     root, scene, _, episodes = built
     m = read_manifest(root / "c")
-    assert m.seed == 3 and m.scenes == {"FloorPlan1": "kitchen"} and m.noise == {"image_noise": 0.3}
+    assert m.seed == 3 and m.scenes == {"FloorPlan1": "kitchen"} and m.noise == tables().noise.to_dict()
     ds = OfflineDataset(root / "c")
     assert ds.episodes("val") == episodes
     assert ds.episodes("val", ["kitchen"]) == episodes

@@ -218,3 +218,40 @@ def test_bad_poses_are_refused_with_the_scene_named():
         perceive(scene([APPLE]), np.zeros((3, 3)), EXACT, 0)
     with pytest.raises(ValueError, match="NaN"):
         perceive(scene([APPLE]), np.array([[0, 0, np.nan, 0]]), EXACT, 0)
+
+
+def test_the_simulator_s_capsule_counts_an_object_whose_box_is_near_the_agent_s_axis():
+    """An apple 1.45 m ahead on a 0.9 m table: 1.60 m from the camera in 3-D (beyond the earlier sphere) but its
+    box (z 1.40-1.50) is 1.40 m from the agent's vertical axis, inside GetAllVisibleSimObjPhysics' capsule."""
+    near = obj("Apple|near", (0.0, 0.9, 1.45), (0.1, 0.1, 0.1))
+    far = obj("Apple|far", (0.5, 0.9, 1.65), (0.1, 0.1, 0.1))  # 1.64 m from the axis: out by either rule
+    s = scene([near, far])
+    pose = np.array([[0, 0, 0, 0]], dtype=float)
+    capsule = perceive(s, pose, EXACT, 0)
+    sphere = perceive(s, pose, EXACT, 0, visibility="sphere")
+    assert capsule.visible[0].tolist() == [True, False]
+    assert sphere.visible[0].tolist() == [False, False]
+    with pytest.raises(ValueError, match="visibility rule 'cube'; choose one of capsule, sphere"):
+        perceive(s, pose, EXACT, 0, visibility="cube")
+
+
+def test_capsule_reach_by_hand():
+    """Box-to-axis distance = sqrt(top-down gap² + vertical gap²), the axis running from 0.201 m (the collider's
+    lower sphere centre, body 0.901 - 0.7) to 3.101 m (its upper one, 1.601, raised by 1.5)."""
+    from types import SimpleNamespace
+
+    from mtnav.perception.visibility import capsule_span, in_capsule
+
+    boxes = [  # (lo, hi)
+        ((1.4, 0.0, -0.1), (1.6, 0.5, 0.1)),  # 1.4 m away beside the body: in
+        ((1.6, 0.0, -0.1), (1.8, 0.5, 0.1)),  # 1.6 m: out
+        ((1.2, -1.0, -0.1), (1.3, -0.5, 0.1)),  # 1.2 m away, 0.701 m below the axis: 1.39 m, in
+        ((1.2, -1.5, -0.1), (1.3, -1.0, 0.1)),  # 1.2 m away, 1.201 m below: 1.70 m, out
+        ((-0.1, 3.5, -0.1), (0.1, 4.0, 0.1)),  # straight above, 0.399 m over the axis' top: in
+        ((1.0, 0.0, 1.0), (1.2, 0.5, 1.2)),  # diagonal: sqrt(2) = 1.41 m: in
+    ]
+    geom = SimpleNamespace(obj_lo=np.array([b[0] for b in boxes]), obj_hi=np.array([b[1] for b in boxes]),
+                           camera_y=H)
+    bottom, top = capsule_span(geom)
+    assert bottom == pytest.approx(0.201, abs=1e-3) and top == pytest.approx(3.101, abs=1e-3)
+    assert in_capsule(geom, np.array([[0.0, 0.0]]))[0].tolist() == [True, False, True, False, True, True]

@@ -122,3 +122,16 @@ def test_killing_an_a3c_trainer_leaves_no_workers(test_dataset):
     workers = {int(w) for w in p.stdout.readline().split()}
     assert len(workers) == 1 and p.stdout.readline().strip() == "stepping"
     assert _kill_and_watch(p, workers) == []
+
+
+def test_killing_mtnav_train_procs_leaves_no_launcher_and_no_ranks(test_dataset, tmp_path):
+    run = tmp_path / "run"
+    p = subprocess.Popen([sys.executable, "-m", "mtnav.cli.main", "train", "quick", f"data={test_dataset}",
+                          "num_envs=2", "rollout=5", "total_steps=100000000", "val_interval=0", "progress=false",
+                          "lstm_hidden=32", "fusion_channels=4", "compile=off", "--procs", "2", "--run-dir", str(run)],
+                         env=ENV, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    log = run / "metrics" / "train.jsonl"
+    # the launcher (torchrun's agent) and its 2 ranks, past their imports and training: rank 0 has logged an update
+    _wait_for(lambda: len(_descendants(p.pid)) >= 3 and log.is_file() and log.stat().st_size > 0, seconds=120)
+    pids = _descendants(p.pid)
+    assert _kill_and_watch(p, pids, seconds=10) == []

@@ -306,3 +306,58 @@ def test_tables_are_titled_with_the_split_the_evaluations_ran_on(evals) -> None:
     assert all("iTHOR test" not in t.title for t in tables)
     assert any("RoboTHOR val" in t.title for t in tables)  # RoboTHOR was evaluated on val, as the paper: it stays
     assert not any("Evaluated on" in n for t in all_tables(evals, {}) for n in t.notes)  # the paper's splits
+
+
+@pytest.mark.parametrize("where", ["figure", "markdown"])
+def test_a_full_disk_stops_the_report_and_keeps_the_last_one(evals, tmp_path, monkeypatch, where) -> None:
+    """A figure or the Markdown that does not fit is one DiskFullError naming the file (not a failure listed in a
+    report that cannot be written either); the report written before is byte-identical, no temporary file left."""
+    import errno
+    import os
+    from pathlib import Path
+
+    import matplotlib.figure
+
+    from mtnav.errors import DiskFullError
+    from mtnav.fileio import TEMP_RE
+
+    out = tmp_path / "smoke"
+    _write_evals(out, evals)
+    write_report(BudgetRun(BUDGET, out, data={}, fingerprints={}, embeddings="minilm"))
+    before = {p: p.read_bytes() for p in out.rglob("*") if p.is_file()}
+
+    def half_then_full(target, data: bytes) -> None:
+        with open(target, "wb") as f:
+            f.write(data[: len(data) // 2])
+        raise OSError(errno.ENOSPC, os.strerror(errno.ENOSPC))
+
+    if where == "figure":
+        monkeypatch.setattr(matplotlib.figure.Figure, "savefig",
+                            lambda self, fname, *a, **k: half_then_full(fname, b"\x89PNG" + bytes(4096)))
+        name = out / "figures" / "ablation.png"
+    else:
+        monkeypatch.setattr(Path, "write_bytes", lambda self, data: half_then_full(self, bytes(data)))
+        name = out / "report.md"
+    with pytest.raises(DiskFullError, match=rf"^{name}: cannot write, the disk is full"):
+        write_report(BudgetRun(BUDGET, out, data={}, fingerprints={}, embeddings="minilm"))
+    monkeypatch.undo()
+    assert {p: p.read_bytes() for p in out.rglob("*") if p.is_file()} == before
+    assert not [p for p in out.rglob("*") if TEMP_RE.match(p.name)]
+
+
+def test_a_full_disk_stops_the_jobs_left(tmp_path, monkeypatch) -> None:
+    """Every job after a full disk would meet it too: the first one stops the report (the others not started)."""
+    from mtnav.errors import DiskFullError
+    from mtnav.experiments import schedule
+
+    started = []
+
+    def run_job(experiment, seed, *args):
+        started.append(experiment)
+        raise DiskFullError(f"{tmp_path}/runs/{experiment}: cannot write, the disk is full", str(tmp_path))
+
+    monkeypatch.setattr(schedule, "run_job", run_job)
+    todo = [(Job("mt", 0), "train"), (Job("doa", 0), "train")]
+    with pytest.raises(DiskFullError, match="runs/mt: cannot write"):
+        schedule.run_jobs(BUDGET, tmp_path, todo, jobs=1, allow_train=True)
+    assert started == ["mt"]

@@ -189,3 +189,67 @@ def test_the_fused_adam_step_equals_the_plain_one(test_dataset):
             torch.testing.assert_close(q.detach(), p.detach(), rtol=1e-5, atol=1e-6)
             with torch.no_grad():
                 q.copy_(p)  # the next update starts both from the same weights
+
+
+def _train_rows(run):
+    """The rows of ``metrics/train.jsonl`` without their wall-clock field (``fps``: the one that may differ)."""
+    import json
+
+    rows = [json.loads(line) for line in (run / "metrics" / "train.jsonl").read_text().splitlines()]
+    assert all("fps" in r for r in rows)
+    return [{k: v for k, v in r.items() if k != "fps"} for r in rows]
+
+
+def test_a_resumed_run_logs_the_rows_of_the_uninterrupted_one(test_dataset, tmp_path):
+    """The episode window behind the logged curves is in the checkpoint: stopped at step 240 (or killed just after
+    its checkpoint there) and resumed, a run logs every later ``train.jsonl`` row as the uninterrupted run did,
+    floats exactly (CPU, one thread). Without the window a resumed run's success, SPL, ... restart from nothing."""
+    import shutil
+
+    full = tmp_path / "full"
+    train(_cfg(test_dataset, "total_steps=480", "ckpt_interval=240", "keep_last=10"), full)
+    expected = _train_rows(full)
+    assert [r["step"] for r in expected] == list(range(80, 481, 80))
+    assert expected[2]["episodes"] > 0 and "success" in expected[2]  # episodes had ended before the checkpoint
+
+    stopped = tmp_path / "stopped"
+    train(_cfg(test_dataset, "total_steps=240"), stopped)
+    train(_cfg(test_dataset, "total_steps=480"), stopped, resume=True, changed={"total_steps": 480})
+    assert _train_rows(stopped) == expected
+
+    killed = tmp_path / "killed"  # the uninterrupted run as if killed right after its checkpoint at 240
+    shutil.copytree(full, killed)
+    (killed / "checkpoints" / "ckpt-000000000480.pt").unlink()
+    train(_cfg(test_dataset, "total_steps=480", "ckpt_interval=240", "keep_last=10"), killed, resume=True)
+    assert _train_rows(killed) == expected
+
+
+def test_a_window_left_to_the_run_closes_at_its_share_of_the_steps(test_dataset, tmp_path, monkeypatch):
+    """rma_episodes=0: R_MA is paid in the episodes started before 1/15 of the run's steps (100 of 1,500)."""
+    cfg = _cfg(test_dataset, "total_steps=1500", "rma_episodes=0")
+    t = BatchedTrainer(cfg, tmp_path / "run")
+    assert t.rma.open and t.rma.close_step == 100
+    assert t.env.config.rewards.meta_ability_episodes is None  # open: every episode earns R_MA until it closes
+    closed_at = []
+    close = BatchedTrainer._close_rma
+    monkeypatch.setattr(BatchedTrainer, "_close_rma",
+                        lambda self, w: (closed_at.append((self.steps, self.started, w.episodes)), close(self, w)))
+    summary = t.train()
+    assert closed_at[0][0] == 160  # the first update past step 100 (8 envs x 10 steps an update)
+    assert closed_at[0][2] == closed_at[0][1] and 0 < t.rma.episodes < t.started
+    assert not t.rma.open and t.env.config.rewards.meta_ability_episodes == t.rma.episodes
+    counters = load_train_state(summary["checkpoint"])["extra"]["counters"]
+    assert counters["rma_window"] == t.rma.episodes  # a resumed run keeps the window it closed
+
+
+def test_the_paper_preset_pays_rma_in_the_first_fifteenth_of_its_episodes():
+    from mtnav.train.envs import rma_window
+
+    paper = train_config("paper")
+    assert rma_window(paper, paper.model_config()).episodes == 200_000  # the paper's C of its 3M episodes
+    quick = train_config("quick")
+    assert rma_window(quick, quick.model_config()).close_step == round(2_000_000 / 15)
+    fixed = train_config("quick", ["rma_episodes=500"])
+    assert rma_window(fixed, fixed.model_config()).episodes == 500
+    assert rma_window(quick, quick.model_config().replace(rma="all")).episodes is None
+    assert quick.model_config().dropout == 0.3  # the model's (the paper's) dropout in every preset

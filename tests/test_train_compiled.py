@@ -5,7 +5,7 @@ from __future__ import annotations
 import torch
 
 from mtnav.train.batched import BatchedTrainer
-from mtnav.train.compiled import AUTO_MIN_STEPS, PolicyStep, wants_compile
+from mtnav.train.compiled import AUTO_MIN_STEPS, PolicyStep, compile_clock, wants_compile
 from mtnav.train.config import train_config
 
 TINY = ["num_envs=8", "rollout=10", "val_episodes=2", "val_envs=4", "progress=false", "threads=1",
@@ -32,21 +32,26 @@ def test_compiled_step_gives_the_eager_gradient(test_dataset):
     assert torch.nn.functional.cosine_similarity(g_eager, g_comp, dim=0) > 0.9999
 
 
-def test_one_process_compiles_one_model_after_another(monkeypatch):
+def test_one_process_compiles_one_model_after_another():
     """A report's job worker trains many models in one process: each must still get a compiled step (Dynamo's
     per-code-object cache would otherwise hit its recompile limit; the limit is lowered here to show it at once)."""
     from mtnav.models.observation import dummy_observation
     from mtnav.models.policy import build_policy
     from mtnav.models.presets import preset_config
 
-    monkeypatch.setattr(torch._dynamo.config, "recompile_limit", 1)
     obs = dummy_observation(2)
-    with torch.no_grad():
+    # torch's own patch, not pytest's monkeypatch: its undo deletes a config entry it did not find in the module's
+    # __dict__, and every later torch.compile in this pytest worker then failed (and fell back to eager)
+    with torch.no_grad(), torch._dynamo.config.patch(recompile_limit=1):
         for hidden in (8, 12):
             policy = build_policy(preset_config("baseline", ["size=small", f"lstm_hidden={hidden}"])).eval()
             step = PolicyStep(policy, compiled=True)
+            clock = compile_clock()
+            count, seconds = clock.count, clock.seconds
             logits, _, _ = step(obs, policy.initial_state(2), torch.ones(2))
             assert step.compiled, hidden
+            # each compile is timed, the second too (the reset before it dropped torch's compile callbacks)
+            assert clock.count > count and clock.seconds > seconds, hidden
             want, _, _, _ = policy(obs, policy.initial_state(2), torch.ones(2))
             assert torch.allclose(logits, want, atol=1e-5)
 
@@ -96,3 +101,24 @@ def test_threads_zero_starts_from_the_free_cores_and_keeps_deciding(test_dataset
         assert fixed.governor is None and torch.get_num_threads() == 1
     finally:
         torch.set_num_threads(before)
+
+
+def test_a_compiled_run_reports_its_compile_time(test_dataset, tmp_path, caplog):
+    """A fresh machine spends minutes of its first update compiling: the run says so, in its log and its summary."""
+    import json
+    import logging
+
+    from mtnav.train.cli import compile_note
+    from mtnav.train.run import train
+
+    torch._dynamo.reset()
+    cfg = train_config("quick", [f"data={test_dataset}", *TINY, "compile=on"])  # total_steps=80: one update
+    with caplog.at_level(logging.INFO, logger="mtnav"):
+        result = train(cfg, tmp_path / "run")
+    summary = json.loads((tmp_path / "run" / "metrics" / "summary.json").read_text())
+    assert result["compiled"] and summary["compile_s"] == result["compile_s"] > 0
+    said = [r.getMessage() for r in caplog.records if r.getMessage().startswith("torch.compile: ")]
+    assert len(said) == 1 and "compiling the policy step in update 1 " in said[0]
+    assert compile_note(result) == f" (of which {result['compile_s']:.0f} s compiling the policy step)"
+    eager = train(train_config("quick", [f"data={test_dataset}", *TINY, "compile=off"]), write=False)
+    assert eager["compile_s"] == 0.0 and compile_note(eager) == ""

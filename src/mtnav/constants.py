@@ -40,6 +40,7 @@ HORIZONS: tuple[int, ...] = (0, 30)  # 30 = looking down
 HORIZON_STEP = 30
 VISIBILITY_DISTANCE = 1.5  # metres, AI2-THOR's default visibilityDistance
 AGENT_RADIUS = 0.2  # metres, the default agent's capsule radius
+AGENT_HEIGHT = 1.8  # metres, the default agent's capsule height (centred on the body, y 0.9 above the floor)
 AGENT_Y_ITHOR = 0.9009995  # the y that the field's grid.json records for iTHOR
 FRAME_SIZE = 300  # pixels, the field's egocentric frame
 FIELD_OF_VIEW = 90.0  # degrees, iTHOR's default fieldOfView

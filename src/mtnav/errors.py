@@ -9,6 +9,8 @@ exception is a bug and keeps its traceback. Each class also derives from the bui
 
 from __future__ import annotations
 
+import errno
+
 
 class MtnavError(Exception):
     """A user error: the message says what is wrong and names the option, file or key."""
@@ -52,5 +54,18 @@ class CheckpointError(MtnavError, ValueError):
     """A checkpoint file is missing, unreadable, unsafe, damaged or does not fit; the message names the file."""
 
 
-__all__ = ["AlreadyExistsError", "BadFileError", "CheckpointError", "DataError", "MissingFileError", "MtnavError",
-           "NotAFolderError", "OptionError", "UnknownNameError"]
+class DiskFullError(MtnavError, OSError):
+    """A write failed because the disk (or the user's quota) is full; the message names the file or folder.
+
+    Its ``errno`` is ``ENOSPC``, so code that checks an ``OSError``'s errno still sees a full disk; ``path`` is the
+    file or folder that could not be written.
+    """
+
+    def __init__(self, message: str, path: str | None = None) -> None:
+        super().__init__(message)
+        self.errno = errno.ENOSPC
+        self.path = path
+
+
+__all__ = ["AlreadyExistsError", "BadFileError", "CheckpointError", "DataError", "DiskFullError", "MissingFileError",
+           "MtnavError", "NotAFolderError", "OptionError", "UnknownNameError"]

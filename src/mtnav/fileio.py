@@ -1,17 +1,25 @@
-"""Writing files so that an interrupted write never leaves a half-written file under the real name."""
+"""Writing files so that an interrupted write never leaves a half-written file under the real name.
+
+A write that finds the disk full raises :class:`~mtnav.errors.DiskFullError` naming the file (one line on the
+command line instead of an ``OSError``, HDF5 or torch traceback), after removing what it had half-written: the
+file under the real name is still the previous, whole one.
+"""
 
 from __future__ import annotations
 
 import contextlib
+import errno
 import json
 import logging
 import os
 import re
 import tempfile
+import uuid
 from collections.abc import Iterator
 from pathlib import Path
+from typing import Any
 
-from mtnav.errors import BadFileError, MissingFileError
+from mtnav.errors import BadFileError, DiskFullError, MissingFileError
 
 log = logging.getLogger(__name__)
 
@@ -25,6 +33,7 @@ def atomic_write_text(path: str | Path, text: str) -> None:
 
 
 def atomic_write_bytes(path: str | Path, data: bytes) -> None:
+    """Write bytes under a temporary name in the same folder, then rename it into place (see :func:`atomic_path`)."""
     with atomic_path(path) as tmp:
         tmp.write_bytes(data)
 
@@ -33,20 +42,105 @@ def atomic_write_bytes(path: str | Path, data: bytes) -> None:
 def atomic_path(path: str | Path) -> Iterator[Path]:
     """Yield a temporary path beside ``path``; on success it is renamed to ``path``, on error removed.
 
-    For writers that want a file name (h5py, imageio, matplotlib) rather than bytes.
+    For writers that want a file name (h5py, imageio, matplotlib) rather than bytes. A full disk met in the block
+    is a :class:`DiskFullError` naming ``path``.
     """
     path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
-    os.close(fd)
-    tmp_path = Path(tmp)
+    with naming_full_disk(path):
+        path.parent.mkdir(parents=True, exist_ok=True)
+        fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
+        os.close(fd)
+        tmp_path = Path(tmp)
+        try:
+            yield tmp_path
+            os.chmod(tmp_path, 0o666 & ~_umask())  # mkstemp makes 0600; a dataset is for everyone who may read it
+            os.replace(tmp_path, path)
+        except BaseException:
+            tmp_path.unlink(missing_ok=True)
+            raise
+
+
+@contextlib.contextmanager
+def atomic_hdf5(path: str | Path) -> Iterator[Any]:
+    """Yield a new ``h5py.File`` built in memory; once the block ends it is written to ``path`` atomically.
+
+    For small files with chunked (compressed) datasets: HDF5 writes their chunks when a dataset object is
+    dropped, where a full disk is an ignored exception and the file may close short of its data. In memory
+    nothing fails; the one write to disk then raises a :class:`DiskFullError` naming ``path``.
+    """
+    import h5py
+
+    with naming_full_disk(path):
+        # HDF5's in-memory driver (as fast as a file): the name only tells open files apart, nothing touches it
+        f = h5py.File(f"{path}.{uuid.uuid4().hex}.in-memory", "w", driver="core", backing_store=False)
+        try:
+            yield f
+            f.flush()
+            image = f.id.get_file_image()
+        finally:
+            f.close()
+        atomic_write_bytes(path, image)
+
+
+def append_text(path: str | Path, text: str) -> None:
+    """Append ``text`` to ``path`` whole or not at all: a failed write (a full disk) cuts the file back to its old
+    length, so a log never ends in half a line. A full disk is a :class:`DiskFullError` naming the file."""
+    path = Path(path)
+    data = memoryview(text.encode())
+    with naming_full_disk(path):
+        existed = path.exists()
+        fd = os.open(path, os.O_WRONLY | os.O_APPEND | os.O_CREAT, 0o666)
+        try:
+            size = os.fstat(fd).st_size
+            try:
+                while data:
+                    data = data[os.write(fd, data):]
+            except BaseException:
+                os.ftruncate(fd, size)
+                if not existed:
+                    path.unlink(missing_ok=True)
+                raise
+        finally:
+            os.close(fd)
+
+
+# A full disk, or a full quota: the errno of an OSError, or the text that HDF5 (through h5py) and torch wrap it in.
+DISK_FULL_ERRNOS = frozenset({errno.ENOSPC, errno.EDQUOT})
+DISK_FULL_TEXTS = ("No space left on device", "Disk quota exceeded")
+
+
+def is_disk_full(e: BaseException | None) -> bool:
+    """Whether ``e`` says that a write found the disk (or the user's quota) full, itself or by the error it was
+    raised over (torch's zip writer, closing, raises "unexpected pos" over the ENOSPC of the write)."""
+    seen: set[int] = set()
+    while isinstance(e, (OSError, RuntimeError)) and id(e) not in seen:
+        if isinstance(e, DiskFullError) or (isinstance(e, OSError) and e.errno in DISK_FULL_ERRNOS):
+            return True
+        if any(t in str(e) for t in DISK_FULL_TEXTS):
+            return True
+        seen.add(id(e))
+        e = e.__cause__ or e.__context__
+    return False
+
+
+def disk_full_error(path: str | Path, then: str = "free some space and run again") -> DiskFullError:
+    """The one-line error for a full disk met while writing ``path`` (a file, or a folder of files); ``then`` says
+    what to do."""
+    return DiskFullError(f"{path}: cannot write, the disk is full (no space left on device); {then}", str(path))
+
+
+@contextlib.contextmanager
+def naming_full_disk(path: str | Path) -> Iterator[None]:
+    """Run the block; a full disk met in it is raised as a :class:`DiskFullError` naming ``path`` (the file or
+    folder being written), unless it already is one; other errors pass unchanged."""
     try:
-        yield tmp_path
-        os.chmod(tmp_path, 0o666 & ~_umask())  # mkstemp makes 0600; a dataset is for everyone who may read it
-        os.replace(tmp_path, path)
-    except BaseException:
-        tmp_path.unlink(missing_ok=True)
+        yield
+    except DiskFullError:
         raise
+    except (OSError, RuntimeError) as e:
+        if not is_disk_full(e):
+            raise
+        raise disk_full_error(path) from e
 
 
 def _umask() -> int:

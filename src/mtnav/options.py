@@ -1,13 +1,15 @@
 """Typed ``key=value`` options from the command line, one parser for every config (model, training, ...).
 
 A value's type comes from the config dataclass's annotation; text that does not fit is an error that names the
-option, so a typo never silently becomes a string.
+option, so a typo never silently becomes a string. A key given twice is an error too (``unique_keys``): the
+last value would win without a word, and which one was meant is not known.
 """
 
 from __future__ import annotations
 
 import types
 import typing
+from collections.abc import Iterable
 from typing import Any
 
 from mtnav.errors import OptionError
@@ -43,3 +45,18 @@ def typed_value(kind: Any, text: str, what: str, error: type[Exception] = Option
     if kind is str or typing.get_origin(kind) in (typing.Union, types.UnionType, typing.Literal):
         return text
     raise error(f"{what} cannot be set with key=value")
+
+
+def unique_keys(items: Iterable[str], what: str = "option") -> None:
+    """Refuse a ``key=value`` list that gives one key twice (``seed=0 seed=1``), naming the key and both values;
+    items that are not ``key=value`` are left to the parser that reads them."""
+    seen: dict[str, str] = {}
+    for item in items:
+        key, sep, value = item.partition("=")
+        key = key.strip()
+        if not sep or not key:
+            continue
+        if key in seen:
+            raise OptionError(f"{what} {key!r} is given twice ({key}={seen[key]} and {key}={value.strip()}): "
+                              "give it once")
+        seen[key] = value.strip()

@@ -29,6 +29,11 @@ def register(sub: argparse._SubParsersAction) -> None:
                    help="iTHOR reachable cells: real = the alfworld wheel's real grids fitted to the 5.0 objects "
                         "(an error where there are none); auto (default) = real where available, else the "
                         "reconstruction from geometry with a warning; reconstructed = geometry only")
+    b.add_argument("--visibility", choices=("capsule", "sphere"), default="capsule",
+                   help="when an object counts as visible (the success map): capsule (default) = the simulator's "
+                        "rule, its box within 1.5 m of the agent's vertical axis and any sample point in the frame "
+                        "with a clear ray; sphere = this project's earlier rule, a clear in-frame point within "
+                        "1.5 m of the camera")
     b.add_argument("--alfworld", type=Path, default=None,
                    help="the alfworld wheel (pip download --no-deps alfworld==0.4.2) or an unpacked folder; "
                         "default: the cached wheel, downloaded on first use")
@@ -88,7 +93,7 @@ def _build(args: argparse.Namespace) -> int:
 
     opts = BuildOptions(
         source=args.source, scenes=args.scenes, seed=args.seed, reachable=args.reachable, grids=args.grids,
-        alfworld=args.alfworld, free_cells=args.free_cells, download=not args.no_download, dense=args.dense,
+        visibility=args.visibility, alfworld=args.alfworld, free_cells=args.free_cells, download=not args.no_download, dense=args.dense,
         count=args.count, room_types=tuple(args.room_types) if args.room_types else None,
         episodes_per_scene=args.episodes_per_scene, workers=args.workers, weights=args.weights, detr=args.detr,
     )

@@ -58,6 +58,7 @@ def run(args: argparse.Namespace) -> int:
 def _train_and_evaluate(args: argparse.Namespace) -> int:
     from mtnav.evaluation.results import format_table
     from mtnav.evaluation.runner import evaluate
+    from mtnav.train.cli import compile_note
     from mtnav.train.config import train_config
     from mtnav.train.run import train
 
@@ -66,7 +67,7 @@ def _train_and_evaluate(args: argparse.Namespace) -> int:
     run_dir = Path(result["run_dir"])
     best = run_dir / "checkpoints" / "best.pt"
     print(f"trained the quick preset: {result['steps']} steps, {result['episodes']} episodes in "
-          f"{result['seconds'] / 60:.1f} min; run folder {run_dir}")
+          f"{result['seconds'] / 60:.1f} min{compile_note(result)}; run folder {run_dir}")
     for agent in (str(best), "random"):
         results = evaluate(args.data, agent=agent, split="val", episodes=args.episodes,
                            out=run_dir / "metrics" / f"eval_val_{Path(agent).stem}.json")

@@ -12,6 +12,7 @@ from mtnav.errors import OptionError
 
 MODES = ("train", "eval")
 COLLISIONS = ("move_ahead", "any")
+GOAL_DRAWS = ("instance", "class")  # training goals: per visible instance (the peers') | uniform per class
 
 
 @dataclass(frozen=True)
@@ -28,6 +29,9 @@ class TaskConfig:
     LookUp at the top or a LookDown at the bottom horizon (about a sixth of a random agent's actions). Either way a
     failed action leaves the state unchanged.
 
+    ``goals``: how a training episode's goal is drawn among the classes reachable from its start: per visible
+    instance (``instance``, the peers' episode code picks an object of a target type) or uniformly per class.
+
     ``memory.history_capacity`` 0 (the default) sizes the exploration memory to the longest episode of the mode
     plus its start (31 rows when training, 201 when evaluating), so every visited state is kept, as the paper's
     exploration thinking does, and training pays for no rows it can never fill; :attr:`resolved_memory` is what
@@ -40,6 +44,7 @@ class TaskConfig:
     max_steps_eval_living_room: int = 200
     seen_threshold: float = 0.4
     collisions: str = "move_ahead"
+    goals: str = "instance"
     rewards: RewardConfig = field(default_factory=RewardConfig)
     memory: MemoryConfig = field(default_factory=MemoryConfig)
 
@@ -48,6 +53,8 @@ class TaskConfig:
             raise OptionError(f"TaskConfig.mode must be one of {MODES}, got {self.mode!r}")
         if self.collisions not in COLLISIONS:
             raise OptionError(f"TaskConfig.collisions must be one of {COLLISIONS}, got {self.collisions!r}")
+        if self.goals not in GOAL_DRAWS:
+            raise OptionError(f"TaskConfig.goals must be one of {GOAL_DRAWS}, got {self.goals!r}")
         for name in ("max_steps_train", "max_steps_eval", "max_steps_eval_living_room"):
             if int(getattr(self, name)) < 1:
                 raise OptionError(f"TaskConfig.{name} must be >= 1, got {getattr(self, name)}")

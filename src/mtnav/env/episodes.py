@@ -31,8 +31,11 @@ class EpisodeSpec:
         return TARGET_CLASSES[self.target]
 
 
-def sample_training_episode(rng: np.random.Generator, scenes: SceneProvider, names: Sequence[str]) -> EpisodeSpec:
-    """A peers-style training episode: uniform scene, uniform start (horizon 0), uniform reachable goal class."""
+def sample_training_episode(rng: np.random.Generator, scenes: SceneProvider, names: Sequence[str],
+                            goals: str = "instance") -> EpisodeSpec:
+    """A peers-style training episode: uniform scene, uniform start (horizon 0), then a goal among the target
+    classes reachable from it: drawn per visible instance (``goals="instance"``, the peers' episode code: a class
+    with three mugs in view is three times as likely as one with one) or uniformly per class (``"class"``)."""
     for _ in range(100):
         scene = scenes[names[int(rng.integers(len(names)))]]
         if len(scene.start_states):
@@ -40,8 +43,16 @@ def sample_training_episode(rng: np.random.Generator, scenes: SceneProvider, nam
     else:
         raise ValueError(f"no training scene among {len(names)} has a start state from which a target is reachable")
     start = int(scene.start_states[int(rng.integers(len(scene.start_states)))])
-    goals = np.flatnonzero(scene.reachable_classes[start])
-    return EpisodeSpec(scene.name, start, int(goals[int(rng.integers(len(goals)))]))
+    return EpisodeSpec(scene.name, start, draw_goal(rng, scene.reachable_classes[start], scene.goal_instances, goals))
+
+
+def draw_goal(rng: np.random.Generator, reachable: np.ndarray, instances: np.ndarray, goals: str) -> int:
+    """One goal class among ``reachable`` (22,) bool: weighted by ``instances`` (22,) or uniform per class."""
+    candidates = np.flatnonzero(reachable)
+    if goals == "class":
+        return int(candidates[int(rng.integers(len(candidates)))])
+    weights = np.maximum(np.asarray(instances)[candidates], 1).astype(np.float64)  # reachable means seen
+    return int(rng.choice(candidates, p=weights / weights.sum()))
 
 
 def check_episode(scene: TaskScene, spec: EpisodeSpec) -> None:

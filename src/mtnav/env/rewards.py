@@ -38,7 +38,8 @@ from typing import Any
 from mtnav.constants import MOVE_AHEAD
 from mtnav.errors import OptionError
 
-PAPER_META_ABILITY_EPISODES = 200_000
+PAPER_META_ABILITY_EPISODES = 200_000  # the paper's C
+PAPER_TRAINING_EPISODES = 3_000_000
 SEARCH_REWARDS: tuple[str, ...] = ("correct", "detected")
 
 

@@ -72,6 +72,19 @@ class TaskScene:
         return self.class_visible.any(axis=0)
 
     @cached_property
+    def goal_instances(self) -> np.ndarray:
+        """(22,) int: the instances of each target class seen from some state, the weight the peers' episode code
+        gives a class when it draws a goal (a uniform pick among the scene's visible instances of target types).
+        A scene that gives only per-class visibility counts 1 for each visible class."""
+        visible = getattr(self.data, "object_visible", None)
+        classes = getattr(self.data, "object_class", None)
+        if visible is None or classes is None:
+            return self.visible_classes.astype(np.int64)
+        classes = np.asarray(classes)
+        seen = np.asarray(visible, dtype=bool).any(axis=0) & (classes >= 0)
+        return np.bincount(classes[seen], minlength=NUM_CLASSES)[:NUM_CLASSES].astype(np.int64)
+
+    @cached_property
     def start_states(self) -> np.ndarray:
         """States a training episode may start from: horizon 0 and some target class reachable."""
         ok = (np.rint(self.poses[:, 3]) == START_HORIZON) & self.reachable_classes.any(1)

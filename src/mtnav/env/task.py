@@ -11,6 +11,7 @@ episode ends and returned as ``info["episode_metrics"]`` (not ``"episode"``, whi
 
 from __future__ import annotations
 
+import dataclasses
 import time
 from collections.abc import Mapping, Sequence
 from typing import Any
@@ -52,8 +53,9 @@ class ObjectNavEnv(gym.Env):
     """One agent navigating to an object class in offline scenes.
 
     ``scenes``: an ``OfflineDataset`` or a mapping scene name → ``SceneData``. ``train_scenes``: the scenes
-    episodes are drawn from when no list or option names one (default: the training split). ``episodes``: in eval mode, the episodes that successive
-    resets run, in order. ``embeddings``: (22, E) array or class name → vector, adds ``target_embedding``.
+    episodes are drawn from when no list or option names one (default: the training split). ``episodes``: in eval
+    mode, the episodes that successive resets run, in order (a reset with a seed starts again at the first).
+    ``embeddings``: (22, E) array or class name → vector, adds ``target_embedding``.
     """
 
     metadata = {"render_modes": []}
@@ -103,11 +105,20 @@ class ObjectNavEnv(gym.Env):
             spec = self._episodes[self._next_episode]
             self._next_episode += 1
             return spec
-        return sample_training_episode(self.np_random, self.scenes, self.train_scenes)
+        return sample_training_episode(self.np_random, self.scenes, self.train_scenes, self.config.goals)
 
     # ---------------------------------------------------------------- gymnasium API
+    def set_meta_ability_episodes(self, episodes: int | None) -> None:
+        """Close (or move) the R_MA window, as :meth:`VectorObjectNavEnv.set_meta_ability_episodes` does."""
+        rewards = dataclasses.replace(self.config.rewards, meta_ability_episodes=episodes)
+        self.config = dataclasses.replace(self.config, rewards=rewards)
+
     def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None):
+        """Start the next episode; ``seed`` also restarts an evaluation list at its first episode, so that the
+        same seed always gives the same episode and observation (Gymnasium's promise), on every split."""
         super().reset(seed=seed)
+        if seed is not None:
+            self._next_episode = 0
         options = dict(options or {})
         spec = self._choose(options)
         scene = self.scenes[spec.scene]

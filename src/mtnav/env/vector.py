@@ -23,6 +23,8 @@ whose image thinkings only apply linear maps to the image (issue #12).
 
 from __future__ import annotations
 
+import dataclasses
+
 import time
 from collections.abc import Sequence
 from typing import Any
@@ -168,7 +170,7 @@ class VectorObjectNavEnv(VectorEnv):
             out: list[EpisodeSpec | None] = self._episodes[self._next_episode:self._next_episode + k]
             self._next_episode += len(out)
             return out + [None] * (k - len(out))
-        return [sample_training_episode(self.np_random, self.provider, self.train_scenes) for _ in range(k)]
+        return [sample_training_episode(self.np_random, self.provider, self.train_scenes, self.config.goals) for _ in range(k)]
 
     def _begin(self, rows: np.ndarray, specs: list[EpisodeSpec | None]) -> None:
         """Start episodes in ``rows`` (None: the env becomes inactive)."""
@@ -413,6 +415,12 @@ class VectorObjectNavEnv(VectorEnv):
     _ARRAYS = ("state", "start", "target", "scene", "t", "max_steps", "first_seen", "reward_sum", "wall", "meta",
                "active", "origin", "_uid", "_visited", "_actions", "_collided", "_states")
     _MEMORY = ("tomg", "tomg_count", "history", "history_count", "obstacles", "obstacle_count")
+
+    def set_meta_ability_episodes(self, episodes: int | None) -> None:
+        """Close (or move) the R_MA window: training episodes from ``episodes`` on earn R_B only. The trainer calls
+        it when a window left to the run's length closes (:class:`~mtnav.train.envs.RmaWindow`)."""
+        rewards = dataclasses.replace(self.config.rewards, meta_ability_episodes=episodes)
+        self.config = dataclasses.replace(self.config, rewards=rewards)
 
     def state_dict(self) -> dict[str, Any]:
         """The episodes in flight as numpy arrays and plain values: with the same dataset and config,

@@ -250,6 +250,10 @@ class WorkerVectorEnv(VectorEnv):
         self._each("set", ("training_episodes", int(value)))
         self._clock = int(value)
 
+    def set_meta_ability_episodes(self, episodes: int | None) -> None:
+        """Every worker's R_MA window (see :meth:`VectorObjectNavEnv.set_meta_ability_episodes`)."""
+        self._each("call", ("set_meta_ability_episodes", (episodes,)))
+
     def current_image(self, cells: bool) -> np.ndarray:
         """The workers' ``current_image``, in env order."""
         return np.concatenate(self._each("call", ("current_image", (cells,))))

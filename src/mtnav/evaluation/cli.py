@@ -38,8 +38,9 @@ def register(sub: argparse._SubParsersAction) -> None:
 
 def parse_task_options(items: list[str]) -> dict:
     """``["collisions=any", "history_capacity=100"]`` -> typed options; errors name the option."""
-    from mtnav.options import typed_value
+    from mtnav.options import typed_value, unique_keys
 
+    unique_keys(items, "--task")
     out = {}
     for item in items:
         key, sep, value = item.partition("=")

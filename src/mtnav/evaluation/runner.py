@@ -37,9 +37,10 @@ from mtnav.env.vector import VectorObjectNavEnv
 from mtnav.errors import MissingFileError, OptionError
 from mtnav.evaluation.agents import AgentContext, make_agent
 from mtnav.evaluation.results import RESULTS_FORMAT, RESULTS_VERSION, write_results
-from mtnav.offline.episodes import EPISODE_SPLITS, read_episodes
+from mtnav.offline.episodes import EPISODE_SPLITS, Episode
 from mtnav.offline.errors import DatasetError
 from mtnav.offline.reader import OfflineDataset
+from mtnav.offline.verify import check_task_data, episode_key, read_episode_list
 
 DEFAULT_NUM_ENVS = 32
 
@@ -58,10 +59,16 @@ def load_eval_episodes(dataset: OfflineDataset, scenes: SceneProvider, split: st
     examples: list[str] = []
     snapped = regoaled = listed = 0
     specs: list[EpisodeSpec] = []
+    short: list[str] = []
     for room, path in files.items():
-        entries = read_episodes(path)[:per_room]
+        entries = read_episode_list(path) or []
+        if per_room is not None and per_room > len(entries):
+            short.append(f"{path.name} holds {len(entries)}")
+        entries = entries[:per_room]
         listed += len(entries)
         known = [(i, e) for i, e in enumerate(entries) if e.scene in scenes]
+        if dataset.ours:
+            _check_task_data(path, known, scenes)
         for i, e in enumerate(entries):
             if e.scene not in scenes:
                 skipped["unknown_scene"] += 1
@@ -78,6 +85,9 @@ def load_eval_episodes(dataset: OfflineDataset, scenes: SceneProvider, split: st
         regoaled += res.regoaled
         for i, e in zip(kept, res.episodes):
             specs.append(spec_from_episode(e, scenes, f"{room}/{i}"))
+    if short:
+        warnings.warn(f"{per_room} episodes asked per list, but {', '.join(short)}: each such list is run whole",
+                      stacklevel=2)
     account = {"listed": listed, "skipped": dict(skipped), "skip_examples": examples, "snapped": snapped,
                "regoaled": regoaled}
     if skipped:
@@ -88,6 +98,15 @@ def load_eval_episodes(dataset: OfflineDataset, scenes: SceneProvider, split: st
         raise DatasetError(dataset.root, "", f"none of the {listed} {split} episodes can be run here "
                                              f"({examples[0] if examples else 'empty lists'})")
     return specs, account
+
+
+def _check_task_data(path: Path, known: list[tuple[int, Episode]], scenes: SceneProvider) -> None:
+    """The lists of a dataset built here name the objects of its scenes; an episode whose ``task_data`` does not
+    is refused as ``mtnav data check`` reports it (the list is damaged), not quietly re-goaled by type."""
+    for i, e in known:
+        ids = getattr(scenes[e.scene].data, "object_ids", None)
+        if ids is not None:
+            check_task_data(path, episode_key(i, e), e, ids, True, None)
 
 
 class StepRecorder:

@@ -20,6 +20,7 @@ from multiprocessing import get_context
 from pathlib import Path
 from typing import Any
 
+from mtnav.errors import DiskFullError
 from mtnav.experiments.runner import Job, preflight, recorded_path, run_job
 from mtnav.experiments.spec import Budget, ExperimentError, load_budget, load_experiment
 from mtnav.processes import die_with_parent
@@ -93,7 +94,8 @@ def _threads(jobs: int) -> int:
 
 def run_jobs(budget: Budget, out: Path, todo: list[tuple[Job, str]], jobs: int, allow_train: bool,
              embeddings: str | None = None) -> tuple[list[dict[str, Any]], list[str]]:
-    """Run the pending jobs; returns what each did and the failures (a failure never stops the others)."""
+    """Run the pending jobs; returns what each did and the failures (a failure never stops the others, but a full
+    disk, which every later job would meet too, stops them all: the jobs already done are kept)."""
     threads = _threads(jobs)
     args = [(job.experiment, job.seed, budget.source, str(out), allow_train, threads, _records_figure(budget, job),
              embeddings) for job, _ in todo]
@@ -115,6 +117,8 @@ def run_jobs(budget: Budget, out: Path, todo: list[tuple[Job, str]], jobs: int, 
         for a in args:
             try:
                 note(run_job(*a))
+            except DiskFullError:
+                raise
             except Exception as e:  # noqa: BLE001 — one failed job must not lose the others' results
                 fail(a, e)
         return done, failures
@@ -124,6 +128,9 @@ def run_jobs(budget: Budget, out: Path, todo: list[tuple[Job, str]], jobs: int, 
         for fut in as_completed(futures):
             try:
                 note(fut.result())
+            except DiskFullError:
+                pool.shutdown(cancel_futures=True)  # the running jobs stop at their next write
+                raise
             except Exception as e:  # noqa: BLE001
                 fail(futures[fut], e)
     return done, failures

@@ -36,8 +36,10 @@ def save_checkpoint(path: str | Path, model: nn.Module, extra: dict[str, Any] | 
         "extra": dict(extra or {}),
     }
     path = Path(path)
-    with atomic_path(path) as tmp:
-        torch.save(payload, tmp)
+    # through a Python file: a full disk is then an OSError (ENOSPC), which atomic_path reports as one, where
+    # torch's own writer says only "unexpected pos" (inline_container.cc)
+    with atomic_path(path) as tmp, open(tmp, "wb") as f:
+        torch.save(payload, f)
     return path
 
 
@@ -74,7 +76,7 @@ def load_checkpoint(path: str | Path) -> tuple[nn.Module, dict[str, Any]]:
     """``(model, extra)`` restored from ``path``; the model is in eval mode, on the CPU."""
     payload = read_checkpoint(path)
     try:
-        cfg = ModelConfig.from_dict(payload["config"])
+        cfg = ModelConfig.from_stored(payload["config"])
     except (TypeError, ValueError) as e:
         raise CheckpointError(f"{path}: checkpoint config is invalid: {e}") from None
     placeholder = torch.zeros(NUM_CLASSES, cfg.embedding_dim) if cfg.zero_shot else None  # overwritten below

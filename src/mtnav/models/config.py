@@ -27,6 +27,12 @@ from mtnav.options import typed_value
 
 AGENTS: tuple[str, ...] = ("thinking", "random")
 RMA_MODES: tuple[str, ...] = ("off", "early", "all")
+# How the Done logit is gated by the target's detection confidence c (the authors' release; the paper is silent):
+# release: logit x scale x c (0 when the target is not detected); boost: logit x (1 + scale x c), this project's
+# earlier rule; off: untouched.
+DONE_GATES: tuple[str, ...] = ("release", "boost", "off")
+# What a checkpoint written before `done_gate` existed was trained with.
+LEGACY_DONE_GATE = "boost"
 
 
 class ConfigError(OptionError):
@@ -40,7 +46,7 @@ class ModelConfig:
     thinkings: tuple[str, ...] = PAPER_THINKINGS
     mtc: bool = True
     rma: str = "early"  # when R_MA is paid: off | early (first rma_episodes) | all
-    rma_episodes: int = 200_000  # the paper's C: 0.2M of 3M episodes
+    rma_episodes: int = 0  # the paper's C; 0: the paper's share of the run (0.2M of 3M episodes), set by the trainer
     size: str = "paper"  # the size preset the sizes came from (a label; the values are the truth)
     # sizes shared by the thinkings and the rest of the model (paper preset values)
     target_hidden: int = 32  # hidden width of the target encoders F_E and DOA's target embedding
@@ -53,7 +59,8 @@ class ModelConfig:
     # behaviour
     egocentric_frame: str = "translation"  # translation (the paper's eq. 3) | heading (also rotated; see geometry)
     # How a model with few thinkings learns what it looks for (the Baseline reads only the image otherwise):
-    done_logit_scale: float = 0.58  # Done logit x (1 + scale x target confidence), as the authors' release; 0: off
+    done_gate: str = "release"  # release: Done logit x scale x c, as the authors' release | boost | off (DONE_GATES)
+    done_logit_scale: float = 0.58  # the release's 0.58; 0 turns the gate off whatever done_gate says
     critic_relu: bool = True  # critic 512 -> 64 -> ReLU -> 1; false: the peers' two linear layers
     # MT-ZS
     zero_shot: bool = False
@@ -95,6 +102,7 @@ class ModelConfig:
         _choice("rma", self.rma, RMA_MODES)
         _choice("egocentric_frame", self.egocentric_frame, EGOCENTRIC_FRAMES)
         _choice("zs_split", self.zs_split, ZS_SPLITS)
+        _choice("done_gate", self.done_gate, DONE_GATES)
         for f in fields(self):
             value = getattr(self, f.name)
             if f.type in ("int", int) and f.name != "rma_episodes" and value <= 0:
@@ -155,10 +163,16 @@ class ModelConfig:
         return tuple(t for t in terms if t is not None)
 
     def reward_terms_at(self, episode: int) -> tuple[str, ...]:
-        """The meta-ability reward terms paid in training episode ``episode`` (0-based); () means R_B only."""
-        if self.rma == "off" or (self.rma == "early" and episode >= self.rma_episodes):
+        """The meta-ability reward terms paid in training episode ``episode`` (0-based) by a fixed window; () means
+        R_B only. A window left to the run (``rma_episodes=0``) is the trainer's (:func:`mtnav.train.envs.rma_window`)."""
+        if self.rma == "off" or (self.rma == "early" and self.rma_episodes and episode >= self.rma_episodes):
             return ()
         return self.reward_terms()
+
+    @property
+    def gates_done(self) -> bool:
+        """Whether the Done logit is scaled by the target's detection confidence (reads ``objects``)."""
+        return self.done_gate != "off" and self.done_logit_scale > 0
 
     def metrics(self) -> tuple[str, ...]:
         """The meta-ability metrics of this model's thinkings."""
@@ -168,6 +182,15 @@ class ModelConfig:
         return tuple(m for m in found if m is not None)
 
     # ----------------------------------------------------------------------------------------- (de)serialise
+    @classmethod
+    def from_stored(cls, data: Mapping[str, Any]) -> ModelConfig:
+        """The config a checkpoint stored (every field present): one written before ``done_gate`` existed keeps
+        the rule it was trained with (:data:`LEGACY_DONE_GATE`), and one written before ``rma_episodes`` could be
+        left to the run kept its stored window, so both load as they were trained."""
+        if "done_gate" not in data:
+            data = {**data, "done_gate": LEGACY_DONE_GATE}
+        return cls.from_dict(data)
+
     def to_dict(self) -> dict[str, Any]:
         """Every option by name, flat: the shared fields, then the thinkings' options (what checkpoints store)."""
         out = {f.name: getattr(self, f.name) for f in fields(self) if f.name != "options"}

@@ -64,8 +64,8 @@ class ThinkingPolicy(nn.Module):
         for name in self.thinking_names:
             for spec in get_thinking(name).inputs(self.cfg):
                 found.setdefault(spec.key, (spec, name))
-        if self.cfg.done_logit_scale > 0:
-            found.setdefault("objects", (InputSpec("objects", OBJECTS_SHAPE), "done_logit_scale"))
+        if self.cfg.gates_done:
+            found.setdefault("objects", (InputSpec("objects", OBJECTS_SHAPE), "done_gate"))
         return found
 
     def _set_class_embeddings(self, class_embeddings: torch.Tensor | None) -> None:
@@ -129,8 +129,8 @@ class ThinkingPolicy(nn.Module):
         out, hidden = self.lstm(features.view(n // batch, batch, -1), hidden, masks.reshape(n // batch, batch))
         out = out.reshape(n, -1)
         logits = self.actor(out)
-        if self.cfg.done_logit_scale > 0:
-            logits = self._scale_done(logits, obs["objects"])
+        if self.cfg.gates_done:
+            logits = self._gate_done(logits, obs["objects"])
         value = self.critic(out).squeeze(-1)
         extras = {
             "activations": {name: t.mean((1, 2, 3)) for name, t in thoughts.items()},
@@ -138,14 +138,18 @@ class ThinkingPolicy(nn.Module):
         }
         return logits, value, hidden, extras
 
-    def _scale_done(self, logits: torch.Tensor, objects: torch.Tensor) -> torch.Tensor:
-        """The authors' release (not in the paper): Done logit x (1 + scale x the target's detection confidence).
+    def _gate_done(self, logits: torch.Tensor, objects: torch.Tensor) -> torch.Tensor:
+        """The authors' release (not in the paper): the Done logit times ``scale x c`` (``done_gate=release``; a
+        logit of 0, not -inf, when the target is not detected) or times ``1 + scale x c`` (``boost``), where c is
+        the target class's detection confidence in the observation (0 when undetected).
 
         It is the only place where the release's intuition-only Baseline learns which object it is after; it
         applies to every model of a comparison alike.
         """
         confidence = (objects[..., CONFIDENCE_COLUMN] * objects[..., TARGET_INDICATOR_COLUMN]).amax(-1)
-        factor = 1.0 + self.cfg.done_logit_scale * confidence.to(logits.dtype)
+        factor = self.cfg.done_logit_scale * confidence.to(logits.dtype)
+        if self.cfg.done_gate == "boost":
+            factor = 1.0 + factor
         return torch.cat((logits[:, :DONE], logits[:, DONE:] * factor[:, None]), dim=-1)
 
 

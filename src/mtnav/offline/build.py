@@ -23,7 +23,7 @@ from mtnav.constants import ITHOR_SCENES, ROBOTHOR_TRAIN, ROBOTHOR_VAL, ROOM_TYP
 from mtnav.errors import DataError, OptionError
 from mtnav.fileio import exclusive_lock, remove_stale_temps
 from mtnav.offline.compact import CompactFeatures, CompactStore
-from mtnav.offline.episodes import draw_episodes, write_episodes
+from mtnav.offline.episodes import EPISODE_DIR, draw_episodes, write_episodes
 from mtnav.offline.graph import build_state_space
 from mtnav.offline.grid_info import group_reasons, summarize_sources
 from mtnav.offline.layout import class_visibility, object_classes
@@ -37,6 +37,7 @@ from mtnav.perception.features import FeatureTables, scene_salt
 from mtnav.perception.hashing import stable_seed
 from mtnav.perception.noise import NoiseModel
 from mtnav.perception.perceive import perceive
+from mtnav.perception.visibility import VISIBILITY_RULES
 from mtnav.processes import die_with_parent
 from mtnav.world.grid_sources import GRID_MODES, GridPlan
 from mtnav.world.scene import Scene
@@ -60,6 +61,7 @@ class BuildOptions:
     seed: int = 0
     reachable: Path | None = None  # thor: {scene: [[x, z], ...]}, used as given (wins over everything)
     grids: str = "auto"  # thor: auto | real | reconstructed (world.grid_sources)
+    visibility: str = "capsule"  # the success map's range rule: capsule (the simulator's) | sphere (perception.visibility)
     alfworld: Path | None = None  # thor: the alfworld wheel or an unpacked folder; None = the cache (or download)
     free_cells: Path | None = None  # thor: {scene: [[x, z], ...]} known free (RoboTHOR walls)
     download: bool = True  # thor: may fetch the alfworld wheel into the cache
@@ -83,6 +85,9 @@ class BuildOptions:
             raise OptionError("--count must be >= 1")
         if self.grids not in GRID_MODES:
             raise OptionError(f"--grids: unknown mode {self.grids!r}; choose one of {', '.join(GRID_MODES)}")
+        if self.visibility not in VISIBILITY_RULES:
+            raise OptionError(f"--visibility: unknown rule {self.visibility!r}; choose one of "
+                              f"{', '.join(VISIBILITY_RULES)}")
         if self.workers is not None and self.workers < 1:
             raise OptionError(f"--workers must be >= 1, got {self.workers}")
 
@@ -156,7 +161,7 @@ def build_one(name: str, root: Path, opts: BuildOptions, plan: GridPlan | None, 
     if scene.reachable is None or not len(scene.reachable):
         raise DataError(f"scene {name}: no reachable cells")
     space = build_state_space(scene.reachable)
-    perc = perceive(scene, space.poses, opts.noise, opts.seed)
+    perc = perceive(scene, space.poses, opts.noise, opts.seed, opts.visibility)
     object_ids = [o.object_id for o in scene.objects]
     cls = object_classes(object_ids)
     class_visible = class_visibility(cls, perc.visible)
@@ -240,20 +245,40 @@ def _legacy_policy(old: Manifest) -> dict:
     return {"reachable": None if reach in (None, "reconstructed") else reach, "real": None, "free_cells": None}
 
 
-def _prepare_root(root: Path, opts: BuildOptions, names: list[str], plan: GridPlan | None = None,
-                  todo: list[str] | None = None) -> None:
-    """Create the root, its manifest and feature tables; refuse to mix seeds, sources, noise models or grids.
+VISIBILITY_KEY = "visibility"
+LEGACY_VISIBILITY = "sphere"  # what a dataset built before the rule was recorded used
 
-    A folder whose grids were decided otherwise is refused when scenes are to be built into it; when every scene
-    is already complete it is left as it is, with a warning (nothing would be mixed)."""
+
+def _visibility(opts: BuildOptions) -> str | None:
+    """The range rule this build applies: the live source's visibility is the simulator's own (None)."""
+    return None if opts.source == "live" else opts.visibility
+
+
+def dataset_visibility(manifest: Manifest) -> str | None:
+    """The range rule a dataset's success map was built with (the sphere where the manifest predates it)."""
+    if manifest.source == "live":
+        return None
+    return manifest.build.get(VISIBILITY_KEY, LEGACY_VISIBILITY)
+
+
+def _prepare_root(root: Path, opts: BuildOptions, names: list[str], plan: GridPlan | None = None,
+                  todo: list[str] | None = None) -> list[str]:
+    """Create the root, its feature tables and manifest; refuse to mix seeds, sources, noise models or grids.
+    Returns the order the manifest lists its scenes in (those it listed, then ``names``).
+
+    The manifest lists only scenes that are complete (``_list_built`` adds each as it is built), so a build
+    killed at any point never leaves a manifest naming a scene that is not there; scenes an older build listed
+    but never finished are dropped from it. A folder whose grids were decided otherwise is refused when scenes are
+    to be built into it; when every scene is already complete it is left as it is, with a warning (nothing would
+    be mixed)."""
     root.mkdir(parents=True, exist_ok=True)
     old = read_manifest(root)
     noise = opts.noise.to_dict()
     policy = plan.policy() if plan is not None else None
-    grids: dict[str, dict] = {}
     if old is not None:
         for what, mine, theirs in (("source", opts.source, old.source), ("seed", opts.seed, old.seed),
-                                   ("noise model", noise, old.noise)):
+                                   ("noise model", noise, old.noise),
+                                   ("visibility rule", _visibility(opts), dataset_visibility(old))):
             if mine != theirs:
                 raise DataError(f"{root}: this dataset was built with {what} {theirs!r}, not {mine!r}; "
                                  "build into another --out folder")
@@ -263,40 +288,69 @@ def _prepare_root(root: Path, opts: BuildOptions, names: list[str], plan: GridPl
             warnings.warn(f"{root}: its grids were decided by {json.dumps(theirs)}, not by this build's "
                           f"{json.dumps(policy)}; every scene is complete, so the dataset is used as it is",
                           stacklevel=3)
-            return
+            return list(old.scenes)
         if policy is not None and theirs is not None and policy != theirs:
             raise ValueError(f"{root}: this dataset's grids were decided by {json.dumps(theirs)}, this build's "
                              f"by {json.dumps(policy)}: one folder never mixes grids; build into another --out "
                              "folder (or give the same --grids/--alfworld/--reachable/--free-cells)")
-        scenes = dict(old.scenes)
-        splits = {k: list(v) for k, v in old.build.get(SPLITS_KEY, {}).items()}
-        grids = dict(old.grids)
-    else:
-        scenes, splits = {}, {}
-    for n in names:
-        scenes.setdefault(n, room_type_of(n))
-        split = split_of(n, opts.source)
-        if n not in splits.setdefault(split, []):
-            splits[split].append(n)
-    build = {SPLITS_KEY: splits, "reachable": str(opts.reachable.name) if opts.reachable else "reconstructed",
-             "episodes_per_scene": opts.episodes_per_scene}
+    _warn_leftovers(root, names)
+    tables_path = root / FEATURE_TABLES_FILE
+    if not tables_path.exists():  # before the manifest: a manifest never describes a dataset without its tables
+        FeatureTables.create(opts.seed, opts.noise).save(tables_path)
+    build: dict = {"reachable": str(opts.reachable.name) if opts.reachable else "reconstructed",
+                   "episodes_per_scene": opts.episodes_per_scene}
+    if _visibility(opts) is not None:
+        build[VISIBILITY_KEY] = _visibility(opts)
     if plan is not None:
         build["grids"] = {"mode": plan.mode, "real": plan.real.describe() if plan.real else None,
                           "real_note": plan.real_note}
-    write_manifest(root, Manifest(source=opts.source, seed=opts.seed, scenes=scenes,
+    built = {n: r for n, r in old.scenes.items() if _is_complete(root, n)} if old is not None else {}
+    splits = {k: [n for n in v if n in built] for k, v in old.build.get(SPLITS_KEY, {}).items()} if old else {}
+    grids = {n: r for n, r in old.grids.items() if n in built} if old is not None else {}
+    write_manifest(root, Manifest(source=opts.source, seed=opts.seed, scenes=built,
                                   features="dense" if opts.dense or opts.source == "live" else "compact",
-                                  noise=noise, build=build, grids=grids, grid_policy=policy))
-    tables_path = root / FEATURE_TABLES_FILE
-    if not tables_path.exists():
-        FeatureTables.create(opts.seed, opts.noise).save(tables_path)
+                                  noise=noise, build={SPLITS_KEY: splits, **build}, grids=grids,
+                                  grid_policy=policy))
+    order = list(old.scenes) if old is not None else []
+    order += [n for n in names if n not in set(order)]
+    _list_built(root, opts, names, order)  # the scenes of this build that an earlier one finished
+    return order
 
 
-def _record_grids(root: Path, names: list[str]) -> dict[str, dict]:
-    """Put the grid record of every complete scene of ``names`` into the manifest; return those records."""
+def _warn_leftovers(root: Path, names: list[str]) -> None:
+    """Name the scene folders an interrupted build left unfinished that this build will not finish either."""
+    wanted = set(names) | {EPISODE_DIR}
+    left = sorted(p.name for p in root.iterdir() if p.is_dir() and p.name not in wanted
+                  and not (p / COMPLETE_MARKER).is_file() and any(not f.name.startswith(".") for f in p.iterdir()))
+    if left:
+        warnings.warn(f"{root}: {len(left)} scene folder(s) left unfinished by an interrupted build, which the "
+                      f"dataset does not list: {', '.join(left[:5])}{' ...' if len(left) > 5 else ''}; build "
+                      "them with --scenes, or delete them", stacklevel=4)
+
+
+def _list_built(root: Path, opts: BuildOptions, names: Iterable[str], order: list[str]) -> dict[str, dict]:
+    """Add the complete scenes of ``names`` to the manifest (room type, split, grid record), in ``order``, and
+    write it (atomically); return their grid records. Called after each scene, so the manifest lists exactly the
+    scenes that are built whenever the build stops."""
     manifest = read_manifest(root)
-    records = {n: r for n in names if _is_complete(root, n) and (r := _scene_record(root, n)) is not None}
-    if manifest is not None and records:
-        manifest.grids.update(records)
+    assert manifest is not None  # _prepare_root wrote it
+    before = manifest.to_json()
+    splits = manifest.build.setdefault(SPLITS_KEY, {})
+    records: dict[str, dict] = {}
+    for n in names:
+        if not _is_complete(root, n):
+            continue
+        manifest.scenes.setdefault(n, room_type_of(n))
+        if not any(n in v for v in splits.values()):
+            splits.setdefault(split_of(n, opts.source), []).append(n)
+        rec = _scene_record(root, n)
+        if rec is not None:
+            records[n] = manifest.grids[n] = rec
+    rank = {n: i for i, n in enumerate(order)}
+    by_rank = lambda n: rank.get(n, len(rank))  # noqa: E731
+    manifest.scenes = {n: manifest.scenes[n] for n in sorted(manifest.scenes, key=by_rank)}
+    manifest.build[SPLITS_KEY] = {k: sorted(v, key=by_rank) for k, v in splits.items()}
+    if manifest.to_json() != before:
         write_manifest(root, manifest)
     return records
 
@@ -333,7 +387,7 @@ def _remove_temps(root: Path) -> int:
 def _build_locked(root: Path, opts: BuildOptions, names: list[str], progress: bool, t0: float) -> BuildReport:
     plan = plan_for(opts, names)
     todo = [n for n in names if not _is_complete(root, n)]
-    _prepare_root(root, opts, names, plan, todo)
+    order = _prepare_root(root, opts, names, plan, todo)
     skipped = [n for n in names if n not in todo]
     workers = max(1, min(opts.workers or os.cpu_count() or 1, 8, len(todo) or 1))
     states = 0
@@ -342,6 +396,7 @@ def _build_locked(root: Path, opts: BuildOptions, names: list[str], progress: bo
         _worker_init(str(root), opts, plan)
         for name in todo:
             states += _worker_build(name)[1]
+            _list_built(root, opts, [name], order)
             bar.update(1)
     else:
         ctx = get_context("forkserver")
@@ -355,9 +410,10 @@ def _build_locked(root: Path, opts: BuildOptions, names: list[str], progress: bo
                     for f in futures:
                         f.cancel()
                     raise type(e)(f"scene {futures[fut]}: {e}") from e
+                _list_built(root, opts, [futures[fut]], order)
                 bar.update(1)
     bar.close()
-    records = _record_grids(root, names)
+    records = _list_built(root, opts, names, order)
     episodes = write_episode_lists(root, names, opts)
     return BuildReport(root, todo, skipped, episodes, time.perf_counter() - t0, states, grids=records)
 

@@ -18,9 +18,10 @@ import numpy as np
 
 from mtnav.constants import NUM_CLASSES
 from mtnav.contracts import APPEARANCE_DIM, DETR_DIM, RESNET_SHAPE
-from mtnav.fileio import atomic_path
+from mtnav.fileio import atomic_hdf5
 from mtnav.offline.errors import DatasetError, ProblemLog, report
 from mtnav.offline.store import ObjectTable, as_states, best_per_label
+from mtnav.perception.vocabulary import N_CODES
 
 COMPACT_FILE = "features.h5"
 COMPACT_FORMAT = "mtnav-compact"
@@ -113,13 +114,13 @@ def _strings(values: list[str]) -> np.ndarray:
 
 
 def write_compact(path: str | Path, keys: list[str], features: CompactFeatures) -> None:
-    """Write ``features.h5`` (gzip + shuffle) under a temporary name, then rename it into place."""
+    """Write ``features.h5`` (gzip + shuffle), built in memory, under a temporary name, then rename it into place."""
     if len(keys) != len(features):
         raise ValueError(f"{len(keys)} keys for a store of {len(features)} states")
     bad = features.problems()
     if bad:
         raise ValueError(f"compact store is inconsistent: {bad[0][0]} {bad[0][1]}")
-    with atomic_path(path) as tmp, h5py.File(tmp, "w") as f:
+    with atomic_hdf5(path) as f:  # built in memory: a full disk is then one clean error, never a short file
         f.attrs["format"] = COMPACT_FORMAT
         f.attrs["version"] = COMPACT_VERSION
         f.create_dataset("keys", data=_strings(keys))
@@ -166,8 +167,15 @@ def read_compact(path: str | Path, keys: list[str] | None = None, log: ProblemLo
         raise DatasetError(path, "keys", f"{len(file_keys)} keys for {len(store)} rows of view_codes")
     for name, message in store.problems():
         raise DatasetError(path, name, message)
-    if keys is None or keys == file_keys:
-        return store
+    if keys is not None and keys != file_keys:
+        store = _reordered(path, store, file_keys, keys, log)
+    _check_view_codes(path, store, file_keys if keys is None else keys, log)
+    return store
+
+
+def _reordered(path: Path, store: CompactFeatures, file_keys: list[str], keys: list[str],
+               log: ProblemLog | None) -> CompactFeatures:
+    """The store in the order of the graph's ``keys``; a key the store lacks is reported (its row: state 0's)."""
     where = {k: i for i, k in enumerate(file_keys)}
     perm = []
     for k in keys:
@@ -177,6 +185,15 @@ def read_compact(path: str | Path, keys: list[str] | None = None, log: ProblemLo
             report(log, path, k, "state of the graph missing from the compact store")
             perm.append(0)
     return store.take(np.asarray(perm, dtype=np.int64))
+
+
+def _check_view_codes(path: Path, store: CompactFeatures, keys: list[str], log: ProblemLog | None) -> None:
+    """Every view code indexes the vocabulary: an expansion would fail on the first state that holds one that
+    does not (one max over the codes, so the readers that eval and train use run it at every open)."""
+    if not len(store) or int(store.view_codes.max()) < N_CODES:
+        return
+    for s in np.flatnonzero((store.view_codes >= N_CODES).any(axis=1)).tolist():
+        report(log, path, keys[s], f"view code outside the vocabulary (< {N_CODES})")
 
 
 def shared_tables(stores: Sequence[object]) -> FeatureExpander | None:

@@ -138,6 +138,15 @@ def read_resnet(path: str | Path, keys: Sequence[str], log: ProblemLog | None = 
     return _read_into(path, keys, shapes, np.full(len(keys), RESNET_SIZE, dtype=np.int64))
 
 
+def check_maps(path: str | Path, keys: Sequence[str], flat: np.ndarray, starts: np.ndarray,
+               log: ProblemLog | None = None) -> None:
+    """No map of ``read_resnet``'s arrays holds NaN or inf. One state at a time, so a mapped file is never copied
+    whole; it reads the file once (about 2.5 GB/s from the page cache), as the first epoch would."""
+    for s, st in enumerate(starts.tolist()):
+        if not np.isfinite(flat[st:st + RESNET_SIZE]).all():
+            report(log, path, keys[s], "non-finite values (NaN or inf) in the feature map")
+
+
 def read_detr(path: str | Path, keys: Sequence[str], log: ProblemLog | None = None) -> tuple[np.ndarray, np.ndarray]:
     """(offsets (S+1,) int64, rows (D, 264) float32) in the order of ``keys``, read into memory."""
     path = Path(path)
@@ -147,13 +156,25 @@ def read_detr(path: str | Path, keys: Sequence[str], log: ProblemLog | None = No
     mapped = _mapped(path, shapes, offsets)
     if mapped is None:
         flat, _ = _read_into(path, keys, shapes, counts * DETR_DIM)
-        return row_offsets, flat.reshape(-1, DETR_DIM)
-    src, starts = mapped
-    rows = np.empty((int(row_offsets[-1]), DETR_DIM), dtype=np.float32)
-    for i, (st, n) in enumerate(zip(starts.tolist(), counts.tolist())):
-        if n:
-            rows[row_offsets[i]:row_offsets[i + 1]] = src[st:st + n * DETR_DIM].reshape(n, DETR_DIM)
+        rows = flat.reshape(-1, DETR_DIM)
+    else:
+        src, starts = mapped
+        rows = np.empty((int(row_offsets[-1]), DETR_DIM), dtype=np.float32)
+        for i, (st, n) in enumerate(zip(starts.tolist(), counts.tolist())):
+            if n:
+                rows[row_offsets[i]:row_offsets[i + 1]] = src[st:st + n * DETR_DIM].reshape(n, DETR_DIM)
     return row_offsets, rows
+
+
+def check_detr_rows(path: str | Path, keys: Sequence[str], offsets: np.ndarray, rows: np.ndarray,
+                    log: ProblemLog | None = None) -> None:
+    """Every row of ``read_detr``'s arrays is finite and labelled 1..23, reported once per state holding one."""
+    label = rows[:, DETR_LABEL_COL]
+    bad = ~np.isfinite(rows).all(axis=1) | (label != np.rint(label)) | (label < 1) | (label > 23)
+    if not bad.any():
+        return
+    for s in np.unique(np.searchsorted(offsets, np.flatnonzero(bad), side="right") - 1).tolist():
+        report(log, path, keys[s], "rows with a label outside 1..23 or non-finite values")
 
 
 class DenseFeatures:
@@ -189,8 +210,11 @@ class DenseFeatures:
     @classmethod
     def load(cls, scene_dir: str | Path, keys: Sequence[str], log: ProblemLog | None = None) -> "DenseFeatures":
         scene_dir = Path(scene_dir)
+        """The scene's two files, read and their values checked (``mtnav data check`` reports the same)."""
         flat, starts = read_resnet(scene_dir / RESNET_FILE, keys, log)
+        check_maps(scene_dir / RESNET_FILE, keys, flat, starts, log)
         offsets, rows = read_detr(scene_dir / DETR_FILE, keys, log)
+        check_detr_rows(scene_dir / DETR_FILE, keys, offsets, rows, log)
         return cls(flat, starts, offsets, rows)
 
     def __len__(self) -> int:
@@ -212,4 +236,5 @@ class DenseFeatures:
         return self._objects.matrix(as_states(states, len(self)))
 
 
-__all__ = ["RESNET_FILE", "DETR_FILE", "write_resnet", "write_detr", "read_resnet", "read_detr", "DenseFeatures"]
+__all__ = ["RESNET_FILE", "DETR_FILE", "write_resnet", "write_detr", "read_resnet", "read_detr", "check_maps",
+           "check_detr_rows", "DenseFeatures"]

@@ -150,7 +150,8 @@ def instances_of(scene: EpisodeScene, class_index: int) -> tuple[str, ...]:
 def draw_episodes(scene: EpisodeScene, n: int = EPISODES_PER_SCENE, rng: np.random.Generator | None = None,
                   min_length: int = 1) -> list[Episode]:
     """Draw as the peers drew: a start state on the grid at horizon 0 and any rotation, then a goal among the
-    target classes present in the scene and reachable from that start (best length ≥ ``min_length`` nodes)."""
+    target classes present in the scene and reachable from that start (best length ≥ ``min_length`` nodes),
+    picked per instance seen from some state, as the peers' episode code picks an object of a target type."""
     rng = np.random.default_rng() if rng is None else rng
     dist = np.asarray(scene.dist)
     starts = np.flatnonzero(np.asarray(scene.poses)[:, 3] == 0)
@@ -158,11 +159,14 @@ def draw_episodes(scene: EpisodeScene, n: int = EPISODES_PER_SCENE, rng: np.rand
     starts, ok = starts[ok.any(axis=0)], ok[:, ok.any(axis=0)]
     if n and not len(starts):
         raise DataError(f"scene {scene.name}: no start state reaches any target class (min length {min_length})")
+    goals = [instances_of(scene, c) for c in range(len(TARGET_CLASSES))]
+    weight = np.array([max(len(g), 1) for g in goals], dtype=np.float64)  # reachable means seen from somewhere
     out = []
     for j in rng.integers(0, len(starts), size=n).tolist():
         s = int(starts[j])
-        c = int(rng.choice(np.flatnonzero(ok[:, j])))
-        out.append(Episode(scene.name, scene.keys[s], TARGET_CLASSES[c], instances_of(scene, c), int(dist[c, s])))
+        candidates = np.flatnonzero(ok[:, j])
+        c = int(rng.choice(candidates, p=weight[candidates] / weight[candidates].sum()))
+        out.append(Episode(scene.name, scene.keys[s], TARGET_CLASSES[c], goals[c], int(dist[c, s])))
     return out
 
 

@@ -6,6 +6,7 @@ Readers take the scene's key → state ``index`` and refuse keys that are not in
 
 from __future__ import annotations
 
+import math
 from pathlib import Path
 
 import numpy as np
@@ -57,11 +58,16 @@ def read_grid(path: str | Path, log: ProblemLog | None = None) -> tuple[np.ndarr
     cells, y = [], AGENT_Y_ITHOR
     for i, p in enumerate(data):
         try:
-            cells.append((float(p["x"]), float(p["z"])))
+            x, z = float(p["x"]), float(p["z"])
             if i == 0 and "y" in p:
                 y = float(p["y"])
         except (KeyError, TypeError, ValueError):
             report(log, path, f"[{i}]", f"not an {{x, y, z}} position: {p!r:.80}")
+            continue
+        if not math.isfinite(x + z + (y if i == 0 else 0.0)):  # JSON's NaN and Infinity parse as floats
+            report(log, path, f"[{i}]", f"not a finite position: {p!r:.80}")
+            continue
+        cells.append((x, z))
     return np.asarray(cells, dtype=np.float64).reshape(-1, 2), y
 
 
@@ -142,6 +148,9 @@ def read_optimal_actions(path: str | Path, index: dict[str, int], log: ProblemLo
     data = load_json(path)
     if not isinstance(data, dict):
         raise DatasetError(path, "", "optimal_action.json must be an object: state key -> {class: action}")
+    sound = _sound_optimal_actions(data, index)
+    if sound is not None:
+        return sound
     out = np.full((NUM_CLASSES, len(index)), -1, dtype=np.int8)
     for key, per_class in data.items():
         if key not in index:
@@ -157,6 +166,30 @@ def read_optimal_actions(path: str | Path, index: dict[str, int], log: ProblemLo
                 report(log, path, f"{key} / {name}", f"action must be an integer 0..{NUM_ACTIONS - 1}, got {a!r}")
             else:
                 out[CLASS_INDEX[name], index[key]] = a
+    return out
+
+
+def _sound_optimal_actions(data: dict, index: dict[str, int]) -> np.ndarray | None:
+    """The (22, S) array when every entry of ``data`` is sound, else None (the checked loop then names each bad
+    entry). Whole-list passes, which halve the reading time (23 ms against 42 for a 2,656-state scene, 13 of them
+    parsing the JSON): the reader that eval and train open scenes with reads this file for every scene
+    (offline/verify.py)."""
+    try:
+        states = [index[k] for k in data]
+    except KeyError:
+        return None
+    rows = list(data.values())
+    if not all(type(r) is dict for r in rows):
+        return None
+    actions = [a for r in rows for a in r.values()]
+    if not all(type(a) is int for a in actions):  # JSON integers; bool is not one
+        return None
+    classes = np.array([CLASS_INDEX.get(n, -1) for r in rows for n in r], dtype=np.int64)
+    acts = np.array(actions, dtype=np.int64)
+    if len(acts) and (classes.min() < 0 or acts.min() < 0 or acts.max() >= NUM_ACTIONS):
+        return None
+    out = np.full((NUM_CLASSES, len(index)), -1, dtype=np.int8)
+    out[classes, np.repeat(np.array(states, dtype=np.int64), [len(r) for r in rows])] = acts
     return out
 
 

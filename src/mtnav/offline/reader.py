@@ -15,15 +15,15 @@ from mtnav.offline.compact import COMPACT_FILE, CompactStore, FeatureExpander, r
 from mtnav.offline.dense import DETR_FILE, RESNET_FILE, DenseFeatures
 from mtnav.offline.episodes import (
     EPISODE_DIR, EPISODE_ROOMS, Episode, Resolution, episode_path, read_episodes, resolve_episodes,
-    twin_differences,
 )
 from mtnav.offline.errors import DatasetError, ProblemLog
 from mtnav.offline.graph import GRAPH_FILE, read_graph
 from mtnav.offline.layout import METADATA_FILE, VISIBLE_MAP_FILE, read_metadata_visibility, read_visible_map
-from mtnav.offline.manifest import Manifest, read_manifest
+from mtnav.offline.manifest import MANIFEST_FILE, Manifest, read_manifest
 from mtnav.offline.splits import SPLITS_KEY, check_split, split_of
 from mtnav.offline.scene_data import SceneData
 from mtnav.offline.store import FeatureStore
+from mtnav.offline.verify import check_tables, read_episode_list, twin_error, unlisted_scene_error, verify_scene
 from mtnav.perception.features import FeatureTables, scene_salt
 
 COMPLETE_MARKER = ".complete"
@@ -90,7 +90,12 @@ def load_feature_tables(path: Path) -> FeatureExpander:
 
 class OfflineDataset:
     """A dataset root: its complete scenes, each opened as ``SceneData`` (a few kept in a cache), and its
-    evaluation episode lists. ``tables`` overrides the root's ``feature_tables.h5`` (tests, in-memory builds)."""
+    evaluation episode lists. ``tables`` overrides the root's ``feature_tables.h5`` (tests, in-memory builds).
+
+    What ``mtnav data check`` calls an error is refused here with the same message (offline/verify.py): the
+    feature tables are checked against the manifest and their seed when first loaded, each scene's files when it
+    is first opened, so eval and train (which open their scenes before the first step) stop before they start.
+    """
 
     def __init__(self, root: str | Path, tables: FeatureExpander | None = None, cache_size: int = 4) -> None:
         self.root = Path(root)
@@ -102,6 +107,8 @@ class OfflineDataset:
         self.cache_size = cache_size
         self.scenes: list[str] = []
         self.incomplete: dict[str, str] = {}  # scene → why it is refused
+        self._unlisted: set[str] = set()  # complete scenes of ours that the manifest does not list
+        self._verified: set[str] = set()  # scenes whose files passed verify_scene
         self._scan()
 
     def _scan(self) -> None:
@@ -120,6 +127,8 @@ class OfflineDataset:
                 self.incomplete[name] = f"missing {', '.join(lacking)}"
             else:
                 self.scenes.append(name)
+                if self.manifest is not None and name not in named:
+                    self._unlisted.add(name)
 
     @property
     def features_kind(self) -> str:
@@ -131,8 +140,11 @@ class OfflineDataset:
     @property
     def tables(self) -> FeatureExpander | None:
         """The expansion tables, loaded on first use; None for a dataset without them (dense)."""
-        if self._tables is None and (self.root / FEATURE_TABLES_FILE).is_file():
-            self._tables = load_feature_tables(self.root / FEATURE_TABLES_FILE)
+        path = self.root / FEATURE_TABLES_FILE
+        if self._tables is None and path.is_file():
+            tables = load_feature_tables(path)
+            check_tables(path, tables, self.manifest)
+            self._tables = tables
         return self._tables
 
     def room_type(self, scene: str) -> str:
@@ -171,8 +183,14 @@ class OfflineDataset:
         if name not in self.scenes:
             shown = ", ".join(self.scenes[:5]) + (" …" if len(self.scenes) > 5 else "")
             raise DatasetError(self.root, name, f"no such scene in this dataset (it has {shown or 'none'})")
+        if name in self._unlisted:
+            raise unlisted_scene_error(self.root / MANIFEST_FILE, name)
         scene = load_scene(self.root / name, self.tables if with_features else None, with_features,
                            self.room_type(name))
+        if name not in self._verified:
+            recorded = self.manifest.grid_source(name) if self.manifest else None
+            verify_scene(self.root / name, scene, self.ours, recorded)
+            self._verified.add(name)
         self._cache[name] = scene
         while len(self._cache) > max(self.cache_size, 1):
             self._cache.popitem(last=False)
@@ -188,10 +206,9 @@ class OfflineDataset:
         for room in EPISODE_ROOMS:
             js, pkl = (episode_path(self.root, room, split, ext) for ext in ("json", "pkl"))
             if js.is_file() and pkl.is_file():
-                diff = twin_differences(read_episodes(pkl), read_episodes(js))
-                if diff:
-                    raise DatasetError(js, "", f"differs from its twin {pkl.name} in {len(diff)} episode(s) "
-                                       f"(first: [{diff[0]}]); rebuild the lists or delete the stale one")
+                error = twin_error(js, pkl, read_episodes(pkl), read_episodes(js))
+                if error is not None:
+                    raise error
             if js.is_file() or pkl.is_file():
                 out[room] = js if js.is_file() else pkl
         return out
@@ -205,7 +222,7 @@ class OfflineDataset:
             if room not in files:
                 raise DatasetError(episode_path(self.root, room, split), "", f"missing file: no {split} episodes "
                                    f"for {room}")
-            out += read_episodes(files[room])
+            out += read_episode_list(files[room]) or []
         return out
 
     def resolve(self, episodes: list[Episode], warn: bool = True) -> Resolution:

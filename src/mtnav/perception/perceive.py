@@ -19,7 +19,7 @@ from mtnav.world.scene import Scene
 class Perception:
     """Perception of S states of a scene with O objects (docs/architecture.md, "Perception output")."""
 
-    visible: np.ndarray  # (S, O) bool: the success map (in view, unoccluded, <= 1.5 m, not shut away)
+    visible: np.ndarray  # (S, O) bool: the success map (in view, unoccluded, in range, not shut away)
     view_codes: np.ndarray  # (S, 49) uint16: surface_class * N_DEPTH_BINS + depth_bin per 7×7 cell
     det_offsets: np.ndarray  # (S + 1,) int64: CSR offsets into the detection arrays
     det_label: np.ndarray  # (D,) uint8: 1..22
@@ -28,8 +28,9 @@ class Perception:
     det_instance: np.ndarray  # (D,) int32: index into scene.objects, -1 for a false positive
 
 
-def perceive(scene: Scene, poses: np.ndarray, noise: NoiseModel, seed: int) -> Perception:
-    """Perceive the states ``poses`` (S, 4: x, z, rotation, horizon) of ``scene``.
+def perceive(scene: Scene, poses: np.ndarray, noise: NoiseModel, seed: int, visibility: str = "capsule") -> Perception:
+    """Perceive the states ``poses`` (S, 4: x, z, rotation, horizon) of ``scene``; ``visibility`` is the range rule
+    of the success map (:mod:`mtnav.perception.visibility`).
 
     Deterministic: the same (scene, pose, noise, seed) always gives the same result, and a state's result does not
     depend on the other poses computed with it as long as their cells are in ``scene.reachable`` (the poses' cells
@@ -45,8 +46,8 @@ def perceive(scene: Scene, poses: np.ndarray, noise: NoiseModel, seed: int) -> P
     geom = build_geometry(scene, poses[:, :2])
     cells, cell_index = unique_cells(poses)
     isovist = geom.interior.isovist(cells)
-    clear = clear_sight(geom, cells, isovist, needed_pairs(geom, cells))
-    sight = state_sight(geom, poses, cells, cell_index, clear)
+    clear = clear_sight(geom, cells, isovist, needed_pairs(geom, cells, visibility))
+    sight = state_sight(geom, poses, cells, cell_index, clear, visibility)
     codes = view_codes(geom, poses, cells, cell_index, isovist)
     dets = detect(geom, poses, cells, cell_index, sight, noise, stable_seed("detections", int(seed), scene.name),
                   pose_keys(poses))

@@ -3,8 +3,14 @@
 Occlusion depends only on where the camera is, not where it looks, so it is computed once per camera position
 (reachable cell) for every sample point of every object; each state then only applies its frustum. An object is
 *in view* when some sample point is in the frame with a clear sight line (what a detector may report, at any
-distance) and *visible* when, in addition, that point is within ``VISIBILITY_DISTANCE`` of the camera (the success
-map). Objects inside closed receptacles are neither.
+distance). Objects inside closed receptacles are never in view. Whether an object in view is *visible* (the
+success map) depends on the range rule, ``visibility``:
+
+- ``capsule`` (the default; the simulator's ``GetAllVisibleSimObjPhysics``): the object's box overlaps a capsule
+  of radius ``VISIBILITY_DISTANCE`` around the agent's vertical axis (the agent's capsule collider, its top raised
+  by that radius), and *any* of its sample points is in the frame with a clear ray, however far that point is;
+- ``sphere`` (this project's earlier rule): some sample point in the frame with a clear ray lies within
+  ``VISIBILITY_DISTANCE`` of the camera in 3-D.
 """
 
 from __future__ import annotations
@@ -13,12 +19,13 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from mtnav.constants import VISIBILITY_DISTANCE
-from mtnav.perception.camera import camera_basis, in_frustum, project
+from mtnav.constants import AGENT_HEIGHT, AGENT_RADIUS, VISIBILITY_DISTANCE
+from mtnav.perception.camera import CAMERA_OFFSET_Y, camera_basis, in_frustum, project
 from mtnav.perception.geometry import SceneGeometry
 from mtnav.perception.interior import WALL_MARGIN, azimuth_bin
 from mtnav.perception.raycast import points_in_boxes, segment_blocked
 
+VISIBILITY_RULES: tuple[str, ...] = ("capsule", "sphere")
 _PAIR_BUDGET = 400_000  # (segment, box) pairs per numpy chunk: bounds temporaries at a few MB
 _STATE_CHUNK = 256
 
@@ -68,11 +75,40 @@ def clear_sight(geom: SceneGeometry, cells: np.ndarray, isovist: np.ndarray,
     return out
 
 
-def needed_pairs(geom: SceneGeometry, cells: np.ndarray) -> np.ndarray:
-    """(C, P) bool: the (cell, point) pairs that can matter: within the success distance, or of a target class."""
+def capsule_span(geom: SceneGeometry) -> tuple[float, float]:
+    """(bottom, top) y of the segment the simulator's visibility capsule is swept along: the centres of the agent
+    collider's end spheres (height ``AGENT_HEIGHT``, radius ``AGENT_RADIUS``, centred on the body), the top one
+    raised by ``VISIBILITY_DISTANCE``, as ``GetAllVisibleSimObjPhysics`` raises it."""
+    body = geom.camera_y - CAMERA_OFFSET_Y
+    half = AGENT_HEIGHT / 2 - AGENT_RADIUS
+    return body - half, body + half + VISIBILITY_DISTANCE
+
+
+def in_capsule(geom: SceneGeometry, cells: np.ndarray) -> np.ndarray:
+    """(C, O) bool: whether each object's box comes within ``VISIBILITY_DISTANCE`` of the capsule's axis above
+    each cell (the box-to-segment distance splits into its top-down and its vertical part)."""
+    cells = np.asarray(cells, dtype=np.float64).reshape(-1, 2)
+    lo, hi = geom.obj_lo, geom.obj_hi
+    dx = np.maximum(np.maximum(lo[None, :, 0] - cells[:, None, 0], cells[:, None, 0] - hi[None, :, 0]), 0.0)
+    dz = np.maximum(np.maximum(lo[None, :, 2] - cells[:, None, 1], cells[:, None, 1] - hi[None, :, 2]), 0.0)
+    bottom, top = capsule_span(geom)
+    dy = np.maximum(np.maximum(lo[:, 1] - top, bottom - hi[:, 1]), 0.0)[None, :]
+    return dx * dx + dz * dz + dy * dy <= VISIBILITY_DISTANCE ** 2
+
+
+def in_range(geom: SceneGeometry, cells: np.ndarray, rule: str = "capsule") -> np.ndarray:
+    """(C, P) bool: the sample points whose sighting makes their object visible from each cell, by ``rule``."""
+    if rule not in VISIBILITY_RULES:
+        raise ValueError(f"visibility rule {rule!r}; choose one of {', '.join(VISIBILITY_RULES)}")
+    if rule == "capsule":
+        return in_capsule(geom, cells)[:, geom.point_owner]
     cams = camera_positions(geom, cells)
-    near = np.linalg.norm(geom.points[None] - cams[:, None], axis=-1) <= VISIBILITY_DISTANCE
-    return near | (geom.target[geom.point_owner] >= 0)[None, :]
+    return np.linalg.norm(geom.points[None] - cams[:, None], axis=-1) <= VISIBILITY_DISTANCE
+
+
+def needed_pairs(geom: SceneGeometry, cells: np.ndarray, rule: str = "capsule") -> np.ndarray:
+    """(C, P) bool: the (cell, point) pairs that can matter: in range for success, or of a target class."""
+    return in_range(geom, cells, rule) | (geom.target[geom.point_owner] >= 0)[None, :]
 
 
 @dataclass(frozen=True)
@@ -89,8 +125,9 @@ class StateSight:
 
 
 def state_sight(geom: SceneGeometry, poses: np.ndarray, cells: np.ndarray, cell_index: np.ndarray,
-                clear: np.ndarray) -> StateSight:
-    """Apply each state's frustum to the per-cell clear sight lines (states grouped by orientation)."""
+                clear: np.ndarray, rule: str = "capsule") -> StateSight:
+    """Apply each state's frustum to the per-cell clear sight lines (states grouped by orientation); ``rule``
+    decides which sightings make an object visible (see the module doc)."""
     poses = np.asarray(poses, dtype=np.float64)
     n_s, n_o = len(poses), geom.n_objects
     visible = np.zeros((n_s, n_o), dtype=bool)
@@ -101,7 +138,7 @@ def state_sight(geom: SceneGeometry, poses: np.ndarray, cells: np.ndarray, cell_
         return StateSight(visible, in_view, seen_box, all_seen)
     cams = camera_positions(geom, cells)
     rel = geom.points[None] - cams[:, None]  # (C, P, 3)
-    near = np.linalg.norm(rel, axis=-1) <= VISIBILITY_DISTANCE
+    near = in_range(geom, cells, rule)
     starts = geom.point_start[:-1]
     # Targets (detectable classes) need more than a yes/no: their own, smaller point set.
     t_obj = np.nonzero((geom.target >= 0) & ~geom.hidden)[0]

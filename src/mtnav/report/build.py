@@ -22,6 +22,7 @@ from pathlib import Path
 from typing import Any
 
 from mtnav.contracts import META_METRICS, columns
+from mtnav.errors import DiskFullError
 from mtnav.experiments.runner import Job, eval_path, recorded_path, run_dir
 from mtnav.experiments.schedule import BudgetRun, run_budget
 from mtnav.experiments.spec import Budget, load_experiment
@@ -242,6 +243,8 @@ def write_report(run: BudgetRun, t0: float | None = None) -> ReportResult:
     levels = curve_levels(budget, evals)
     try:
         figs = write_figures(budget, out, tables, run.data, recorded, phases, levels, curves)
+    except DiskFullError:  # the tables would not fit either: one line, not a traceback per figure
+        raise
     except Exception as e:  # noqa: BLE001 — a figure must not cost the tables
         failures.append(f"figures: {type(e).__name__}: {e}")
         log.error("FAILED figures: %s\n%s", e, traceback.format_exc())

@@ -33,7 +33,9 @@ from mtnav.models.policy import build_policy
 from mtnav.train.bookkeeping import RunBook
 from mtnav.train.common import TrainingError
 from mtnav.train.config import TrainConfig
-from mtnav.train.envs import SeenGoalsProvider, class_embeddings, observation_tensors, open_dataset, train_task
+from mtnav.train.envs import (
+    SeenGoalsProvider, class_embeddings, close_rma_window, observation_tensors, open_dataset, rma_window, train_task,
+)
 from mtnav.train.losses import a2c_loss
 from mtnav.processes import die_with_parent
 from mtnav.train.storage import gae
@@ -91,10 +93,18 @@ def _work(rank: int, cfg: TrainConfig, shared: nn.Module, adam_state: list, coun
     optimizer = shared_optimizer(shared, adam_state, cfg)
     device = torch.device("cpu")
 
+    window = rma_window(cfg, model_cfg)
+
     def new_episode(first: bool) -> dict[str, np.ndarray]:
+        nonlocal window
         with lock:
             k = int(counters[1])
             counters[1] += 1
+            if window.closes_at(int(counters[0])) and counters[3] < 0:
+                counters[3] = k  # the first worker past the window's steps closes it for all
+        if window.open and counters[3] >= 0:
+            window = window.closed(int(counters[3]))
+            close_rma_window(env, window)
         obs, _ = env.reset(seed=seed if first else None, options={"training_episode": k})
         return obs
 
@@ -160,7 +170,10 @@ class A3CTrainer:
         self.adam_state = shared_adam_state(self.model, cfg.amsgrad)
         self.optimizer = shared_optimizer(self.model, self.adam_state, cfg)
         self.ctx = mp.get_context("spawn")
-        self.counters = self.ctx.Array("q", 3, lock=False)  # steps, episodes started, episodes ended
+        # steps, episodes started, episodes ended, and the episodes a window left to the run's length holds once
+        # it has closed (-1: open, or a fixed window)
+        self.counters = self.ctx.Array("q", 4, lock=False)
+        self.counters[3] = -1
         self.lock = self.ctx.Lock()
         self.book = RunBook(cfg, run_dir)
         if resume:
@@ -259,8 +272,9 @@ class A3CTrainer:
                                     f"ended; the run stopped (last checkpoint: {self.book.last_ckpt or 'none'})")
 
     def _extra(self) -> dict[str, Any]:
+        closed = int(self.counters[3])
         return self.book.extra(self.optimizer, {"steps": self.steps, "started": int(self.counters[1]),
-                                                "episodes": self.episodes})
+                                                "episodes": self.episodes, "rma_window": closed if closed >= 0 else None})
 
     def _resume(self) -> None:
         """Weights, Adam moments (copied into the shared tensors) and counters; A3C is not bit-reproducible."""
@@ -275,3 +289,5 @@ class A3CTrainer:
         if extra is not None:
             c = extra["counters"]
             self.counters[0], self.counters[1], self.counters[2] = c["steps"], c["started"], c["episodes"]
+            if c.get("rma_window") is not None:
+                self.counters[3] = int(c["rma_window"])

@@ -20,6 +20,7 @@ validates, logs and writes checkpoints.
 from __future__ import annotations
 
 import hashlib
+import logging
 import time
 from pathlib import Path
 from typing import Any
@@ -33,14 +34,18 @@ from mtnav.cores import ThreadGovernor, free_cores
 from mtnav.models.recurrent import InputTape
 from mtnav.models.policy import build_policy
 from mtnav.train.bookkeeping import RunBook
-from mtnav.train.compiled import PolicyStep, wants_compile
+from mtnav.train.compiled import CompileClock, PolicyStep, compile_clock, wants_compile
 from mtnav.train.common import TrainingError, default_threads, pick_device, use_bf16
 from mtnav.train.config import TrainConfig
-from mtnav.train.envs import make_train_env, observation_tensors, open_dataset, train_scenes
+from mtnav.train.envs import (
+    RmaWindow, close_rma_window, make_train_env, observation_tensors, open_dataset, rma_window, train_scenes,
+)
 from mtnav.train.losses import LossParts, a2c_loss, action_stats, ppo_loss
 from mtnav.train.state import env_state, rng_state, set_env_state, set_rng_state
 from mtnav.train.storage import RolloutStorage
 from mtnav.thinking.cells import CELLS, CellTape
+
+log = logging.getLogger(__name__)
 
 
 class BatchedTrainer:
@@ -71,6 +76,7 @@ class BatchedTrainer:
         torch.manual_seed(cfg.seed + self.rank)
         np.random.seed(cfg.seed + self.rank)
         self.model_cfg = cfg.model_config()
+        self.rma = rma_window(cfg, self.model_cfg)  # when R_MA is paid (a window left to the run closes later)
 
         self.dataset = open_dataset(cfg.data)
         self.scenes = train_scenes(self.dataset, self.rank, self.world)
@@ -296,19 +302,24 @@ class BatchedTrainer:
         """Run until ``total_steps`` / ``total_episodes``; returns the final counters and validation."""
         cfg = self.cfg
         per_update = cfg.rollout * cfg.num_envs * self.world
-        t0, steps0 = time.perf_counter(), self.steps
+        clock = compile_clock()
+        t0, steps0, compiled0 = time.perf_counter(), self.steps, clock.seconds
         final_val = None
         try:
             while not self._finished():
+                mark = (clock.count, clock.seconds)
                 ended = self.collect()
                 started = self._sum(self._local_started)
                 self.started += started
                 self.episodes += self._sum(ended)
                 losses = self.update()
                 self.updates += 1
+                self._note_compile(clock, *mark)
                 if self.governor is not None:
                     self.governor.tick()
                 prev, self.steps = self.steps, self.steps + per_update
+                if self.rma.closes_at(self.steps):
+                    self._close_rma(self.rma.closed(self.started))
                 if self.is_main and self.updates % cfg.log_interval == 0:
                     self._log(losses, (self.steps - steps0) / max(time.perf_counter() - t0, 1e-9))
                 if cfg.val_interval and _crossed(prev, self.steps, cfg.val_interval) and not self._finished():
@@ -319,12 +330,24 @@ class BatchedTrainer:
             self._checkpoint()
             if self.distributed:
                 dist.barrier()  # the other ranks wait for rank 0's validation and checkpoint
+        except BaseException:
+            self.book.close(failed=True)  # the error that stopped the run is the one reported
+            raise
         finally:
             self.book.close()
             self.env.close()  # env worker processes, if any
         return self.book.finish({"steps": self.steps, "episodes": self.episodes, "updates": self.updates,
                                  "seconds": time.perf_counter() - t0, "val": final_val, "compiled": self.step.compiled,
+                                 "compile_s": round(clock.seconds - compiled0, 1),
                                  "param_digest": self.param_digest()})
+
+    def _note_compile(self, clock: CompileClock, count: int, seconds: float) -> None:
+        """Say what an update spent compiling (the first one; again after a new thread count): on a fresh machine it
+        is minutes of the first update, not the trainer's speed."""
+        if clock.count != count and self.is_main:
+            log.info("torch.compile: %.1f s compiling the policy step in update %d (%d torch thread(s); Inductor's "
+                     "cache makes the next run's compile shorter)", clock.seconds - seconds, self.updates,
+                     torch.get_num_threads())
 
     def param_digest(self) -> str:
         """A hash of the weights' bytes: replicas of a distributed run must agree on it."""
@@ -334,8 +357,13 @@ class BatchedTrainer:
         return h.hexdigest()
 
     def _log(self, losses: dict[str, float], fps: float) -> None:
-        rma = float(self.model_cfg.reward_terms_at(self.started) != ())
+        rma = float(self.rma.active(self.started))
         self.book.log(self.steps, self.episodes, fps, losses, {"rma_active": rma})
+
+    def _close_rma(self, window: RmaWindow) -> None:
+        """A window left to the run's length closes: the episodes started so far were its last to earn R_MA."""
+        self.rma = window
+        close_rma_window(self.env, window)
 
     def _validate(self) -> dict[str, Any] | None:
         return self.book.validate(self.steps, self.policy, self._extra)
@@ -345,7 +373,8 @@ class BatchedTrainer:
 
     # --------------------------------------------------------------------------------------------- state
     def _extra(self) -> dict[str, Any]:
-        counters = {"steps": self.steps, "episodes": self.episodes, "started": self.started, "updates": self.updates}
+        counters = {"steps": self.steps, "episodes": self.episodes, "started": self.started, "updates": self.updates,
+                    "rma_window": None if self.rma.open else self.rma.episodes}
         return self.book.extra(
             self.optimizer, counters, rng=rng_state(), env=env_state(self.env),
             hidden=[self.hidden[0].cpu(), self.hidden[1].cpu()], mask=self.mask.cpu(),
@@ -370,6 +399,8 @@ class BatchedTrainer:
             return  # killed before its first checkpoint: start from scratch
         c = extra["counters"]
         self.steps, self.episodes, self.started, self.updates = c["steps"], c["episodes"], c["started"], c["updates"]
+        if self.rma.open and c.get("rma_window") is not None:
+            self._close_rma(RmaWindow(int(c["rma_window"])))
         if self.rank == 0:  # other ranks continue with fresh episodes from their own seeds
             set_env_state(self.env, extra["env"])
             self.obs = {k: v.numpy().copy(order="K") for k, v in extra["obs"].items()}

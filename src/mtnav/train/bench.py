@@ -13,7 +13,10 @@ Targets (issue #5), ``paper`` preset on the machine's cores (the batched trainer
 ``precision=auto``: bf16 matmuls where the CPU has AVX512-BF16/AMX or on a GPU; A3C in float32 as the paper ran it): the batched trainer >= 500 environment steps/s and
 >= 15x the A3C trainer (as many workers as cores) in the same run; the batched trainer's resident memory with the
 whole 120-scene dataset <= 4 GB. Both trainers run in memory (no run folder); throughput is counted after a
-warm-up (the first update; the A3C workers' start-up), so it is the steady rate of training, losses included.
+warm-up (the batched trainer: updates until one compiles nothing, so a cold Inductor cache's minute of
+``torch.compile`` is not in the window; the A3C workers' start-up), so it is the steady rate of training, losses
+included. The compile time is printed and reported apart (``compile_s``); a compile inside the window (the thread
+governor picking a new thread count recompiles every graph) is left out of the rate (``compile_in_window_s``).
 """
 
 from __future__ import annotations
@@ -25,7 +28,7 @@ import resource
 import tempfile
 import time
 from pathlib import Path
-from typing import Any
+from typing import Any, NamedTuple
 
 import torch
 
@@ -33,6 +36,7 @@ from mtnav.errors import OptionError
 from mtnav.train.common import default_threads
 
 TARGETS = {"batched_steps_per_s": 500.0, "ratio": 15.0, "rss_mb": 4096.0}
+WARMUP_MAX_UPDATES = 20  # a step that still compiles after this many updates is measured as it is
 
 
 def _peak_rss_mb() -> float:
@@ -87,13 +91,16 @@ def bench_batched(data: str, seconds: float, overrides: list[str], preset: str =
     trainer = BatchedTrainer(cfg)
     validator = Validator(trainer.dataset, cfg)  # a training process also holds the val scenes
     try:
-        rate, env_share = _steady(trainer, seconds)
+        steady = _steady(trainer, seconds)
     finally:
         trainer.env.close()  # env worker processes, if any
+    rate, env_share = steady.rate, steady.env_share
     _, flops = step_flops(trainer.model_cfg)
     peak = matmul_rate(trainer.bf16)
     return {"batched_steps_per_s": round(rate, 1), "num_envs": cfg.num_envs, "rollout": cfg.rollout,
             "compiled": trainer.step.compiled, "threads_used": torch.get_num_threads(),
+            "compile_s": round(steady.compile_s, 1), "compile_in_window_s": round(steady.window_compile_s, 1),
+            "warmup_updates": steady.warmup_updates,
             "flops_per_step": round(flops), "matmul_gflops": round(peak / 1e9, 1),
             "bound_steps_per_s": round(peak / flops, 1), "fraction_of_bound": round(rate * flops / peak, 4),
             "env_share": round(env_share, 4), "model_only_steps_per_s": round(rate / max(1.0 - env_share, 1e-9), 1),
@@ -101,18 +108,57 @@ def bench_batched(data: str, seconds: float, overrides: list[str], preset: str =
             "scenes_loaded": len(trainer.scenes) + len(validator.env.bank.names), "threads": cfg.threads or default_threads()}
 
 
-def _steady(trainer: Any, seconds: float) -> tuple[float, float]:
-    """(env steps/s, share of the window spent in ``env.step``) of whole updates after two warm-up updates (the
-    first compiles, where the step is compiled; the second runs every graph once more, so no compile falls inside
-    the measured window).
+class Steady(NamedTuple):
+    """What :func:`_steady` measured: the rate, the env's share of the window, and the compiles kept out of it."""
 
-    The env's share says what an environment that cost nothing would leave: ``rate / (1 - share)`` is the
-    ceiling of the model's step (policy, backward, optimizer) in this process.
-    """
-    per_update = trainer.cfg.rollout * trainer.cfg.num_envs
-    for _ in range(2):
+    rate: float  # env steps/s over the window, its compiles left out
+    env_share: float  # share of the window spent in ``env.step``
+    compile_s: float  # seconds spent compiling, warm-up and window (0 for an eager step)
+    window_compile_s: float  # the part of it inside the window (a new thread count recompiles), left out of the rate
+    warmup_updates: int
+
+
+def _across_ranks(done: bool, compiled_s: float) -> tuple[bool, float]:
+    """(any rank is done, the most any rank compiled): ranks step in lockstep (every update all-reduces their
+    gradients), so they must stop at the same update or one waits forever for the others' next all-reduce."""
+    import torch.distributed as dist
+
+    if not (dist.is_available() and dist.is_initialized()):
+        return done, compiled_s
+    t = torch.tensor([float(done), float(compiled_s)], dtype=torch.float64)
+    dist.all_reduce(t, op=dist.ReduceOp.MAX)
+    return bool(t[0].item() > 0), float(t[1].item())
+
+
+def _warm_up(trainer: Any, clock: Any) -> int:
+    """Whole updates until one compiles nothing, on every rank (at least two: the second runs every graph once
+    more); returns how many. The governor re-decides meanwhile, so a thread count it picks is compiled here too."""
+    for n in range(1, WARMUP_MAX_UPDATES + 1):
+        count = clock.count
         trainer.collect()
         trainer.update()
+        if trainer.governor is not None:
+            trainer.governor.tick()
+        compiled, _ = _across_ranks(clock.count != count, 0.0)
+        if n >= 2 and not compiled:
+            return n
+    return WARMUP_MAX_UPDATES
+
+
+def _steady(trainer: Any, seconds: float) -> Steady:
+    """The steady rate of whole updates, after a warm-up that lasts until ``torch.compile`` is done (a cold Inductor
+    cache: a minute or more on 2 cores), with any compile inside the window (a new thread count) timed apart.
+
+    The env's share says what an environment that cost nothing would leave: ``rate / (1 - share)`` is the
+    ceiling of the model's step (policy, backward, optimizer) in this process. Ranks agree on the update that
+    ends the window.
+    """
+    from mtnav.train.compiled import compile_clock
+
+    clock = compile_clock()
+    compiled0 = clock.seconds
+    per_update = trainer.cfg.rollout * trainer.cfg.num_envs
+    warmup = _warm_up(trainer, clock)
     env = trainer.env
     env_step, own, in_env = env.step, "step" in vars(env), [0.0]
 
@@ -125,23 +171,30 @@ def _steady(trainer: Any, seconds: float) -> tuple[float, float]:
 
     env.step = timed_step
     try:
-        steps, t0 = 0, time.perf_counter()
-        while time.perf_counter() - t0 < seconds:
+        steps, t0, window0 = 0, time.perf_counter(), clock.seconds
+        while True:
             trainer.collect()
             trainer.update()
             if trainer.governor is not None:
                 trainer.governor.tick()
             steps += per_update
-        total = time.perf_counter() - t0
+            compiling = clock.seconds - window0
+            done, in_window = _across_ranks(time.perf_counter() - t0 - compiling >= seconds, compiling)
+            if done:
+                break
+        total = max(time.perf_counter() - t0 - in_window, 1e-9)
     finally:
         if own:
             env.step = env_step
         else:
             del env.step  # the instance attribute: the class's method again
-    return steps / total, in_env[0] / total
+    return Steady(steps / total, min(in_env[0] / total, 1.0), clock.seconds - compiled0, in_window, warmup)
 
 
-def _spin(seconds: float) -> None:  # the hog: one un-niced busy Python process
+def _spin(seconds: float, owner: int | None = None) -> None:  # the hog: one un-niced busy Python process
+    from mtnav.processes import die_with_parent
+
+    die_with_parent(owner)  # a bench killed with -9 leaves no hog spinning
     end = time.monotonic() + seconds
     while time.monotonic() < end:
         pass
@@ -159,14 +212,14 @@ def bench_hog(data: str, seconds: float, overrides: list[str], preset: str) -> d
     out: dict[str, Any] = {}
     ctx = mp.get_context("spawn")
     for label, extra in (("hog_steps_per_s", []), ("hog_fixed_threads_steps_per_s", [f"threads={default_threads()}"])):
-        hog = ctx.Process(target=_spin, args=(seconds * 4 + 120,), daemon=True)
+        hog = ctx.Process(target=_spin, args=(seconds * 4 + 120, os.getpid()), daemon=True)
         hog.start()
         try:
             time.sleep(1.0)  # the hog is busy before the trainer looks at the cores
             cfg = _bench_config(preset, data, [*overrides, *extra])
             trainer = BatchedTrainer(cfg)
             try:
-                out[label] = round(_steady(trainer, seconds)[0], 1)
+                out[label] = round(_steady(trainer, seconds).rate, 1)
             finally:
                 trainer.env.close()
             if label == "hog_steps_per_s":
@@ -177,52 +230,58 @@ def bench_hog(data: str, seconds: float, overrides: list[str], preset: str) -> d
     return out
 
 
-def _rank_rate(rank: int, world: int, port: int, data: str, seconds: float, overrides: list[str], preset: str,
-               results: Any) -> None:
-    """One rank of :func:`bench_procs` (a spawned process): its steady rate times the ranks, and its env share,
-    to ``results``."""
+def _rank_rate(rank: int, world: int, rendezvous: str, data: str, seconds: float, overrides: list[str], preset: str,
+               results: Any, owner: int | None = None) -> None:
+    """One rank of :func:`bench_procs` (a spawned process): its steady rate times the ranks, its env share and its
+    compile seconds, to ``results``. ``rendezvous`` is the process group's ``init_method``."""
     import torch.distributed as dist
 
+    from mtnav.processes import die_with_parent
     from mtnav.train.batched import BatchedTrainer
 
+    die_with_parent(owner)  # a bench killed with -9 leaves no rank training
     # a rank that fails to start leaves the other waiting in a collective: give up after a few minutes
-    dist.init_process_group("gloo", init_method=f"tcp://127.0.0.1:{port}", rank=rank, world_size=world,
+    dist.init_process_group("gloo", init_method=rendezvous, rank=rank, world_size=world,
                             timeout=datetime.timedelta(seconds=300))
     try:
         cfg = _bench_config(preset, data, ["threads=1", *overrides])
         trainer = BatchedTrainer(cfg)
         try:
-            rate, env_share = _steady(trainer, seconds)
+            steady = _steady(trainer, seconds)
         finally:
             trainer.env.close()
         if rank == 0:  # the ranks step in lockstep: every update all-reduces their gradients
-            results.put((rate * world, env_share))
+            results.put((steady.rate * world, steady.env_share, steady.compile_s))
     finally:
         dist.destroy_process_group()
 
 
-def bench_procs(data: str, seconds: float, overrides: list[str], preset: str, procs: int) -> tuple[float, float]:
-    """(env steps/s, rank 0's env share) of the batched trainer as ``procs`` ranks of one thread each, the layout
-    of ``mtnav train --procs N`` (gloo on this machine; an update averages the ranks' gradients)."""
-    import multiprocessing as mp
-    import socket
+def bench_procs(data: str, seconds: float, overrides: list[str], preset: str, procs: int
+                ) -> tuple[float, float, float]:
+    """(env steps/s, rank 0's env share, its compile seconds) of the batched trainer as ``procs`` ranks of one thread
+    each, the layout of ``mtnav train --procs N`` (gloo on this machine; an update averages the ranks' gradients).
 
-    with socket.socket() as sock:  # a free port for the rendezvous
-        sock.bind(("127.0.0.1", 0))
-        port = sock.getsockname()[1]
+    The ranks meet through a file in a folder of their own, not a port: a port found free and then closed can be
+    taken by anything else on the machine (another test's ranks, under pytest-xdist) before rank 0 listens on it.
+    """
+    import multiprocessing as mp
+
     ctx = mp.get_context("spawn")
     results = ctx.Queue()
-    ranks = [ctx.Process(target=_rank_rate, args=(r, procs, port, data, seconds, overrides, preset, results))
-             for r in range(procs)]
-    for r in ranks:
-        r.start()
-    for r in ranks:
-        r.join()
+    with tempfile.TemporaryDirectory(prefix="mtnav-ranks-") as tmp:
+        rendezvous = (Path(tmp) / "rendezvous").as_uri()
+        ranks = [ctx.Process(target=_rank_rate, args=(r, procs, rendezvous, data, seconds, overrides, preset,
+                                                      results, os.getpid()))
+                 for r in range(procs)]
+        for r in ranks:
+            r.start()
+        for r in ranks:
+            r.join()
     bad = [r.exitcode for r in ranks if r.exitcode != 0]
     if bad:
         raise RuntimeError(f"bench train --procs {procs}: a rank exited with code {bad[0]} (its error is above)")
-    rate, env_share = results.get(timeout=5)
-    return round(float(rate), 1), round(float(env_share), 4)
+    rate, env_share, compile_s = results.get(timeout=5)
+    return round(float(rate), 1), round(float(env_share), 4), round(float(compile_s), 1)
 
 
 def bench_a3c(data: str, seconds: float, preset: str = "paper") -> dict[str, Any]:
@@ -244,7 +303,8 @@ def bench_train(data: str | Path, seconds: float = 30.0, overrides: list[str] | 
     rss = _peak_rss_mb()
     if procs > 1:
         b["procs"] = procs
-        b["procs_steps_per_s"], b["procs_env_share"] = bench_procs(str(data), seconds, overrides, preset, procs)
+        b["procs_steps_per_s"], b["procs_env_share"], b["procs_compile_s"] = bench_procs(
+            str(data), seconds, overrides, preset, procs)
         b["procs_model_only_steps_per_s"] = round(b["procs_steps_per_s"] / max(1.0 - b["procs_env_share"], 1e-9), 1)
         b["procs_speedup"] = round(b["procs_steps_per_s"] / max(b["batched_steps_per_s"], 1e-9), 2)
     if hog:
@@ -278,12 +338,24 @@ def bench_train(data: str | Path, seconds: float = 30.0, overrides: list[str] | 
     print(f"  ratio        {out['ratio']:8.1f}x            (target >= {TARGETS['ratio']:.0f}x)")
     print(f"  batched trainer peak resident memory {rss:,.0f} MB (target <= {TARGETS['rss_mb']:,.0f})")
     print(f"  batched step: {'compiled' if b['compiled'] else 'eager'}, {b['threads_used']} torch thread(s)")
+    print(f"  {_compile_line(b)}")
     if hog:
         print(f"  beside a CPU hog: {b['hog_steps_per_s']:8.1f} env steps/s with the trainer's own thread choice "
               f"({b['hog_threads_used']}; {b['hog_slowdown']:.2f}x slower than idle), "
               f"{b['hog_fixed_threads_steps_per_s']:.1f} with threads={out['cores']} fixed "
               f"({b['hog_fixed_threads_slowdown']:.2f}x slower)")
     return out
+
+
+def _compile_line(b: dict[str, Any]) -> str:
+    """The readable line of the batched step's compile time (kept out of the measured rates)."""
+    if not b["compile_s"]:
+        return "compile: none (an eager step)"
+    inside = (f"; {b['compile_in_window_s']:.1f} s of it inside the window (a new thread count), left out of the "
+              "rate" if b["compile_in_window_s"] else "")
+    ranks = f"; as {b['procs']} ranks {b['procs_compile_s']:.1f} s" if b.get("procs") else ""
+    return (f"compile: {b['compile_s']:.1f} s of torch.compile before the steady window ({b['warmup_updates']} "
+            f"warm-up updates){inside}{ranks}; Inductor's cache makes the next run's shorter")
 
 
 def bench_train_cli(args: argparse.Namespace) -> dict[str, Any]:

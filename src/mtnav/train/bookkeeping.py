@@ -1,27 +1,44 @@
 """The run bookkeeping both trainers share, so that a batched run and an A3C run are recorded alike.
 
-A :class:`RunBook` keeps the last episodes' statistics, writes the log lines (TensorBoard, ``metrics/*.jsonl``, the
-progress bar), validates on **val** and keeps the best checkpoint, writes the periodic checkpoints, resumes from the
-newest intact one and writes the final summary. The trainer owns the model, the optimiser and the counters and
-hands them in; what it adds to a checkpoint beyond the common part (RNG and env state for the batched trainer) is
-its own.
+A :class:`RunBook` keeps the last episodes' statistics (in every checkpoint, so a resumed run logs the curves the
+uninterrupted one would), writes the log lines (TensorBoard, ``metrics/*.jsonl``, the progress bar), validates on
+**val** and keeps the best checkpoint, writes the periodic checkpoints, resumes from the newest intact one and
+writes the final summary. The trainer owns the model, the optimiser and the counters and hands them in; what it
+adds to a checkpoint beyond the common part (RNG and env state for the batched trainer) is its own. A full disk met
+while recording is a one-line error that names the checkpoint still intact.
 """
 
 from __future__ import annotations
 
+import contextlib
+import functools
 from collections.abc import Callable, Mapping
 from pathlib import Path
-from typing import Any
+from typing import Any, TypeVar
 
 import torch
 from torch import nn
 
-from mtnav.errors import CheckpointError
+from mtnav.errors import CheckpointError, DiskFullError, MtnavError
+from mtnav.fileio import disk_full_error
 from mtnav.train.common import EpisodeStats, RunLogger, Validator, better, write_summary
 from mtnav.train.config import TrainConfig
 from mtnav.train.state import load_latest_train_state, save_best, save_train_state
 
 Extra = Callable[[], dict[str, Any]]  # the checkpoint's "extra" payload, made when a checkpoint is written
+F = TypeVar("F", bound=Callable[..., Any])
+
+
+def _says_what_is_kept(method: F) -> F:
+    """A full disk met while recording the run is reported with the checkpoint that is still intact (every write
+    is atomic), so the user knows where ``--resume`` goes on from."""
+    @functools.wraps(method)
+    def recording(self: RunBook, *args: Any, **kwargs: Any) -> Any:
+        try:
+            return method(self, *args, **kwargs)
+        except DiskFullError as e:
+            raise disk_full_error(e.path or self.run_dir, then=self.what_is_kept()) from e
+    return recording  # type: ignore[return-value]
 
 
 class RunBook:
@@ -35,11 +52,19 @@ class RunBook:
         self.validator: Validator | None = None
         self.logger: RunLogger | None = None
 
+    def what_is_kept(self) -> str:
+        """What a run stopped by a full disk still has, and how to go on."""
+        if self.last_ckpt is None:
+            return "no checkpoint was written yet: free some space and run again"
+        return (f"the last good checkpoint, {self.last_ckpt}, is intact: free some space and continue the run with "
+                "--resume")
+
     @property
     def writes(self) -> bool:
         """Whether this process writes the run folder."""
         return self.main and self.run_dir is not None
 
+    @_says_what_is_kept
     def open(self, dataset: Any, steps: int, resume: bool) -> None:
         """Start validation and logging at ``steps`` (after :meth:`resume` has set the counters)."""
         self.validator = Validator(dataset, self.cfg, self.cfg.seed) if self.writes else None
@@ -51,6 +76,7 @@ class RunBook:
         return (cfg.total_steps > 0 and steps >= cfg.total_steps) or (
             cfg.total_episodes > 0 and episodes >= cfg.total_episodes)
 
+    @_says_what_is_kept
     def log(self, steps: int, episodes: int, fps: float, losses: Mapping[str, float] | None = None,
             misc: Mapping[str, float] | None = None) -> None:
         """One log line: the episode window's means, the losses, fps and ``misc`` (TensorBoard, JSONL, the bar)."""
@@ -63,6 +89,7 @@ class RunBook:
         self.logger.line("train", {"step": steps, "episodes": episodes, "fps": fps, **means, **losses})
         self.logger.progress(steps, fps, episodes, means.get("success"))
 
+    @_says_what_is_kept
     def validate(self, steps: int, model: nn.Module, extra: Extra) -> dict[str, Any] | None:
         """Validate ``model`` (None where this process does not validate); a new best is saved as ``best.pt``."""
         if self.validator is None:
@@ -75,6 +102,7 @@ class RunBook:
             save_best(self.run_dir / "checkpoints", model, extra())
         return summary
 
+    @_says_what_is_kept
     def checkpoint(self, steps: int, model: nn.Module, extra: Extra) -> None:
         if self.writes:
             self.last_ckpt = save_train_state(self.run_dir / "checkpoints", steps, model, extra(), self.cfg.keep_last)
@@ -82,7 +110,7 @@ class RunBook:
     def extra(self, optimizer: torch.optim.Optimizer, counters: dict[str, int], **more: Any) -> dict[str, Any]:
         """The part of a checkpoint's ``extra`` every trainer writes, plus the trainer's own ``more``."""
         return {"name": self.cfg.run_name, "train_config": self.cfg.to_dict(), "optimizer": optimizer.state_dict(),
-                "counters": counters, "best": self.best, **more}
+                "counters": counters, "best": self.best, "episode_stats": self.stats.state_dict(), **more}
 
     def resume(self, restore: Callable[[dict[str, Any]], None]) -> dict[str, Any] | None:
         """Load the newest intact checkpoint and ``restore(payload)`` the weights and optimiser from it; returns
@@ -100,8 +128,11 @@ class RunBook:
             raise CheckpointError(f"{path}: does not fit this run's model and optimizer: {e}") from None
         extra = payload["extra"]
         self.best, self.last_ckpt = extra.get("best"), path
+        if isinstance(extra.get("episode_stats"), dict):  # a checkpoint from before it was kept: an empty window
+            self.stats.load_state_dict(extra["episode_stats"])
         return extra
 
+    @_says_what_is_kept
     def finish(self, record: dict[str, Any]) -> dict[str, Any]:
         """The run's result (``record`` plus the best validation and the last checkpoint), written as its summary."""
         from mtnav.platform import platform_info
@@ -112,6 +143,15 @@ class RunBook:
             write_summary(self.run_dir, out)
         return out
 
-    def close(self) -> None:
-        if self.logger is not None:
-            self.logger.close()
+    @_says_what_is_kept
+    def close(self, failed: bool = False) -> None:
+        """Close the logs, once. ``failed``: the run is stopping on an error, which an error in closing (the same
+        full disk) must not replace."""
+        logger, self.logger = self.logger, None
+        if logger is None:
+            return
+        if not failed:
+            logger.close()
+            return
+        with contextlib.suppress(OSError, MtnavError):
+            logger.close()

@@ -29,25 +29,12 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.set_defaults(func=run)
 
 
-def launch_ranks(args: argparse.Namespace) -> int:
-    """``mtnav train`` again under ``torch.distributed.run`` with ``args.procs`` ranks on this machine."""
-    import subprocess
-    import sys
-
-    overrides = list(args.overrides)
-    if not any(o.startswith("threads=") for o in overrides):
-        overrides.append("threads=1")
-    cmd = [sys.executable, "-m", "torch.distributed.run", "--standalone", f"--nproc_per_node={args.procs}",
-           "-m", "mtnav.cli.main", "train", args.preset, *overrides]
-    cmd += ["--run-dir", str(args.run_dir)] if args.run_dir else []
-    cmd += ["--resume"] if args.resume else []
-    return subprocess.run(cmd, env={**os.environ, "OMP_NUM_THREADS": "1"}, check=False).returncode
-
-
 def run(args: argparse.Namespace) -> int:
     from mtnav.train.config import TrainConfigError, split_overrides, train_config
+    from mtnav.train.launch import launch_ranks, tie_rank_to_launcher
     from mtnav.train.run import train
 
+    tie_rank_to_launcher()  # a rank of --procs N (or of any torchrun): no orphan when the launcher is killed
     cfg = train_config(args.preset, args.overrides)
     if args.procs < 1:
         raise TrainConfigError(f"--procs must be >= 1, got {args.procs}")
@@ -55,7 +42,7 @@ def run(args: argparse.Namespace) -> int:
         if cfg.trainer == "a3c":
             raise TrainConfigError("--procs is for the batched trainers (a2c, ppo); trainer=a3c has its own "
                                    "worker processes (workers=N)")
-        return launch_ranks(args)
+        return launch_ranks(args.procs, args.preset, args.overrides, args.run_dir, args.resume)
     changed, model_changes = split_overrides(args.overrides)
     if model_changes:  # on --resume, a model option that differs from the run's is refused
         changed["model_overrides"] = cfg.model_overrides
@@ -63,8 +50,16 @@ def run(args: argparse.Namespace) -> int:
     if int(os.environ.get("RANK", "0")) != 0:  # under torchrun rank 0 alone validates, writes and reports
         return 0
     val = result.get("val") or {}
-    print(f"trained {result['steps']} steps, {result['episodes']} episodes in {result['seconds']:.0f} s; "
-          f"val SR {100 * (val.get('success') or 0):.1f} SPL {100 * (val.get('spl') or 0):.1f}; "
-          f"checkpoint {result['checkpoint']}")
-    print(json.dumps({k: result[k] for k in ("steps", "episodes", "seconds", "checkpoint", "run_dir")}))
+    print(f"trained {result['steps']} steps, {result['episodes']} episodes in {result['seconds']:.0f} s"
+          f"{compile_note(result)}; val SR {100 * (val.get('success') or 0):.1f} SPL "
+          f"{100 * (val.get('spl') or 0):.1f}; checkpoint {result['checkpoint']}")
+    keys = ("steps", "episodes", "seconds", "compile_s", "checkpoint", "run_dir")
+    print(json.dumps({k: result[k] for k in keys if k in result}))
     return 0
+
+
+def compile_note(result: dict) -> str:
+    """`` (of which N s compiling the policy step)`` where the run compiled one, else nothing: a first run on a new
+    machine spends minutes there, which is not the trainer's speed."""
+    seconds = result.get("compile_s") or 0.0
+    return f" (of which {seconds:.0f} s compiling the policy step)" if seconds else ""

@@ -26,7 +26,7 @@ from mtnav.errors import DataError, MissingFileError, MtnavError
 from mtnav.env.rewards import RewardConfig
 from mtnav.env.scenes import SceneProvider
 from mtnav.env.vector import VectorObjectNavEnv
-from mtnav.fileio import atomic_write_text
+from mtnav.fileio import append_text, atomic_write_text, naming_full_disk
 from mtnav.train.config import TrainConfig, TrainConfigError
 
 TRAIN_METRICS = ("success", "spl", "reward", "ep_length")
@@ -98,6 +98,7 @@ class EpisodeStats:
     """A window of the last episodes' metrics, from the vector env's ``info["episode_metrics"]``."""
 
     def __init__(self, window: int = WINDOW) -> None:
+        self.window = window
         self.values: dict[str, deque] = {k: deque(maxlen=window) for k in TRAIN_METRICS + META_METRICS}
         self.count = 0
 
@@ -127,6 +128,17 @@ class EpisodeStats:
                 out[k] = float(np.mean(vals))
         return out
 
+    def state_dict(self) -> dict[str, Any]:
+        """The window as plain data, for a checkpoint: a resumed run's logged means then go on as the
+        uninterrupted run's would, instead of restarting from an empty window."""
+        return {"window": self.window, "count": self.count, "values": {k: list(buf) for k, buf in self.values.items()}}
+
+    def load_state_dict(self, state: dict[str, Any]) -> None:
+        """Restore :meth:`state_dict`; a metric the saved window lacks starts empty."""
+        values = state["values"]
+        self.count = int(state["count"])
+        self.values = {k: deque((float(v) for v in values.get(k, ())), maxlen=self.window) for k in self.values}
+
 
 def trim_logs(metrics_dir: Path, step: int) -> int:
     """Drop the lines of ``metrics/*.jsonl`` logged after ``step``, and any line a kill cut short.
@@ -155,7 +167,9 @@ class RunLogger:
     """TensorBoard scalars, one JSON line per log in ``metrics/``, and the progress bar (rank 0 only).
 
     ``resume``: the run continues from a checkpoint at ``start_step``; what was logged after it is dropped (from
-    the JSONL logs here, from TensorBoard by its ``purge_step``), so every step is logged once.
+    the JSONL logs here, from TensorBoard by its ``purge_step``), so every step is logged once. A full disk is a
+    :class:`~mtnav.errors.DiskFullError` naming the log (TensorBoard's writer thread meets it first; it surfaces
+    at the next scalar or at :meth:`close`).
     """
 
     def __init__(self, run_dir: Path | None, cfg: TrainConfig, start_step: int = 0, enabled: bool = True,
@@ -172,7 +186,9 @@ class RunLogger:
         if resume:
             trim_logs(self.metrics_dir, start_step)
         purge = start_step + 1 if start_step or resume else None
-        self.writer = SummaryWriter(str(run_dir / "tb"), purge_step=purge)
+        self.tb_dir = run_dir / "tb"
+        with naming_full_disk(self.tb_dir):
+            self.writer = SummaryWriter(str(self.tb_dir), purge_step=purge)
         total = cfg.total_steps or None
         if cfg.progress:
             from tqdm import tqdm
@@ -182,14 +198,14 @@ class RunLogger:
 
     def scalars(self, step: int, values: dict[str, float], prefix: str) -> None:
         if self.writer is not None:
-            for k, v in values.items():
-                if v is not None and not (isinstance(v, float) and math.isnan(v)):
-                    self.writer.add_scalar(f"{prefix}/{k}", v, step)
+            with naming_full_disk(self.tb_dir):
+                for k, v in values.items():
+                    if v is not None and not (isinstance(v, float) and math.isnan(v)):
+                        self.writer.add_scalar(f"{prefix}/{k}", v, step)
 
     def line(self, name: str, record: dict[str, Any]) -> None:
         if self.enabled:
-            with open(self.metrics_dir / f"{name}.jsonl", "a") as f:
-                f.write(json.dumps(record, sort_keys=True) + "\n")
+            append_text(self.metrics_dir / f"{name}.jsonl", json.dumps(record, sort_keys=True) + "\n")
 
     def progress(self, step: int, fps: float, episodes: int, sr: float | None) -> None:
         if self.bar is not None:
@@ -199,10 +215,16 @@ class RunLogger:
             self.bar.refresh()
 
     def close(self) -> None:
-        if self.bar is not None:
-            self.bar.close()
-        if self.writer is not None:
-            self.writer.close()
+        bar, self.bar = self.bar, None
+        if bar is not None:
+            bar.close()
+        writer, self.writer = self.writer, None
+        if writer is not None:
+            with naming_full_disk(self.tb_dir):
+                try:
+                    writer.flush()  # raises what the writer thread met (a full disk); close() would drop it
+                finally:
+                    writer.close()
 
 
 class Validator:

@@ -11,11 +11,19 @@ not know which one it got.
 bf16 autocast on a CPU, where it does not pay (:func:`wants_compile`). Dropout
 draws through eager's random stream (``fallback_random``), so a compiled run is seeded like an eager one. If the
 compile fails (no C++ compiler, an unsupported op), the step logs why and runs eager: slower, never wrong.
+
+:func:`compile_clock` times the compiles themselves (torch's compile-start/end callbacks), so that the bench can warm
+up until they are over and leave them out of its window, and a run can say what its compile cost. A compiled graph
+is specialised to ``torch.get_num_threads()``: a new thread count (the governor's, :mod:`mtnav.cores`) compiles
+every graph again, once per count.
 """
 
 from __future__ import annotations
 
 import logging
+import sys
+import threading
+import time
 from collections.abc import Callable
 from typing import Any
 
@@ -29,6 +37,49 @@ log = logging.getLogger(__name__)
 AUTO_MIN_STEPS = 200_000  # auto compiles a run of at least this many env steps (or any episode-capped run)
 
 Step = Callable[[dict[str, torch.Tensor], State, torch.Tensor], tuple[torch.Tensor, torch.Tensor, State]]
+
+
+class CompileClock:
+    """Wall seconds this process spent in ``torch.compile`` (Dynamo frames and lazily compiled backward graphs), and
+    how many compiles ended; nested compiles count once (torch calls back on the outermost only)."""
+
+    def __init__(self) -> None:
+        self.seconds = 0.0
+        self.count = 0
+        self._started: float | None = None
+        self._lock = threading.Lock()
+
+    def start(self, _args: Any = None) -> None:
+        with self._lock:
+            self._started = time.perf_counter()
+
+    def end(self, _args: Any = None) -> None:
+        with self._lock:
+            if self._started is not None:
+                self.seconds += time.perf_counter() - self._started
+                self.count += 1
+                self._started = None
+
+
+_CLOCK: CompileClock | None = None
+
+
+def compile_clock() -> CompileClock:
+    """This process's :class:`CompileClock`, hooked into torch's compile callbacks (again after a
+    ``torch._dynamo.reset()``, which drops them). Dynamo is not imported for it (1-2 s): until something imports it,
+    nothing compiles, and :class:`PolicyStep` asks again once it has. Where this torch has no callbacks the clock
+    never moves."""
+    global _CLOCK
+    if _CLOCK is None:
+        _CLOCK = CompileClock()
+    dynamo = sys.modules.get("torch._dynamo")
+    handler = getattr(dynamo, "callback_handler", None)
+    if dynamo is not None and handler is None:
+        log.debug("this torch has no compile callbacks: compile times are not measured")
+    elif handler is not None and _CLOCK.start not in handler.start_callbacks:
+        handler.register_start_callback(_CLOCK.start)
+        handler.register_end_callback(_CLOCK.end)
+    return _CLOCK
 
 
 def wants_compile(mode: str, total_steps: int, device: torch.device, bf16: bool = False) -> bool:
@@ -66,6 +117,7 @@ class PolicyStep:
             # process that trains one model after another (a report's job worker) would pile up guards until the
             # recompile limit turns compiling off. A process compiles one policy at a time.
             torch._dynamo.reset()
+            compile_clock()  # the reset dropped the clock's callbacks
             self._fn = torch.compile(self._eager, dynamic=False, fullgraph=True)
 
     def _eager(self, obs: dict[str, torch.Tensor], hidden: State, mask: torch.Tensor

@@ -56,6 +56,7 @@ class TrainConfig:
     move_ahead_on_collision: bool = True  # the MoveAhead bonus also for a MoveAhead that bumps (paper: "outputs")
     search_reward: str = "correct"  # R_s for a detection of a visible target | for any detection
     history_capacity: int = 0  # exploration memory rows; 0 = every step of the longest episode
+    goals: str = "instance"  # training goals drawn per visible instance (the peers') | uniformly per class
     # rollouts
     num_envs: int = 32  # batched: environments stepped together (per rank)
     rollout: int = 20  # batched: steps per environment per update
@@ -157,7 +158,7 @@ class TrainConfig:
         base = rewards or RewardConfig()
         rewards = dataclasses.replace(base, move_ahead_on_collision=self.move_ahead_on_collision,
                                       search_reward=self.search_reward)
-        return TaskConfig(mode=mode, collisions=self.collisions, rewards=rewards,
+        return TaskConfig(mode=mode, collisions=self.collisions, goals=self.goals, rewards=rewards,
                           memory=MemoryConfig(history_capacity=self.history_capacity))
 
     def model_config(self) -> ModelConfig:
@@ -260,17 +261,17 @@ LEARNING_SCHEDULE: dict[str, Any] = dict(trainer="a2c", num_envs=32, rollout=20,
 # `paper` keeps 32 x 20, and `quick size=paper` wants `num_envs=32 rollout=20` too.
 QUICK_BATCH: dict[str, Any] = dict(num_envs=128, rollout=5)
 
-# `paper`: the seed's settings (3M episodes, R_MA in the first 0.2M, the paper-size MT model) on the batched trainer
+# `paper`: the seed's settings (3M episodes, R_MA in the first 0.2M: 1/15 of the run, the paper-size MT model) on the batched trainer
 # with that schedule, bf16 matmuls where the hardware runs them fast; `trainer=a3c workers=18 lr=1e-4 adam_eps=1e-3
 # amsgrad=true gae_lambda=1 max_grad_norm=100` is the paper's own trainer. `quick`: the `small` model on the same
-# schedule (in the wider batch above) for 2M steps, validated on 200 val episodes every 250k: the length the learning-curve study
+# schedule (in the wider batch above) for 2M steps, R_MA in the episodes of its first 1/15 and the model's dropout
+# (0.3, the paper's), validated on 200 val episodes every 250k: the length the learning-curve study
 # (docs/results/curves/) shows still paying that fits 15 minutes on 2 CPU cores.
 TRAIN_PRESETS: dict[str, dict[str, Any]] = {
     "paper": dict(model="paper", **LEARNING_SCHEDULE, precision="auto", total_episodes=3_000_000,
                   val_interval=2_000_000, val_episodes=250, ckpt_interval=1_000_000),
     "quick": dict(model="small", **{**LEARNING_SCHEDULE, **QUICK_BATCH}, total_steps=2_000_000, val_interval=250_000,
-                  val_episodes=50, ckpt_interval=250_000,
-                  model_overrides={"rma_episodes": 2_000, "dropout": 0.0}),
+                  val_episodes=50, ckpt_interval=250_000),
 }
 
 

@@ -2,7 +2,8 @@
 
 The model decides the reward: ``ModelConfig.reward_terms()`` names the meta-ability terms its thinkings earn, the
 others are set to 0 (removing a meta-ability removes its reward), and ``rma`` decides how long R_MA is paid
-(``off`` -> 0 episodes, ``early`` -> the first ``rma_episodes``, ``all`` -> always). The schedule's clock is the
+(``off`` -> 0 episodes, ``early`` -> the first ``rma_episodes``, ``all`` -> always; :class:`RmaWindow` says how a
+window left to the run, ``rma_episodes=0``, scales with its length). The schedule's clock is the
 global count of training episodes, which the trainers keep and hand to the env (``env.training_episodes``), so
 it is one clock across environments, A3C workers and ranks.
 
@@ -15,6 +16,7 @@ from __future__ import annotations
 import copy
 import functools
 from collections.abc import Sequence
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
@@ -25,7 +27,7 @@ from mtnav.constants import CLASS_INDEX, NUM_CLASSES
 from mtnav.contracts import REWARD_TERMS, seen_goals
 from mtnav.env.config import TaskConfig
 from mtnav.train.config import TrainConfig
-from mtnav.env.rewards import RewardConfig
+from mtnav.env.rewards import PAPER_META_ABILITY_EPISODES, PAPER_TRAINING_EPISODES, RewardConfig
 from mtnav.env.scenes import SceneProvider, TaskScene
 from mtnav.env.vector import VectorObjectNavEnv
 from mtnav.env.workers import WorkerVectorEnv
@@ -35,12 +37,62 @@ from mtnav.models.zeroshot import blind_objects
 from mtnav.offline.reader import OfflineDataset
 
 
-def reward_config(model: ModelConfig) -> RewardConfig:
-    """The env's reward for this model: its own R_MA terms only, on the model's schedule."""
+# The paper pays R_MA in the first 0.2M of its 3M training episodes: a window left to the run is this share of it.
+RMA_SHARE = PAPER_META_ABILITY_EPISODES / PAPER_TRAINING_EPISODES
+
+
+@dataclass(frozen=True)
+class RmaWindow:
+    """The training episodes that earn R_MA in one run: the first ``episodes`` (None: all), or, for a run capped
+    by steps whose window is left to its length, every episode started before step ``close_step``: the trainer
+    then closes the window at the episodes started so far (:meth:`closed`), and a checkpoint keeps that count."""
+
+    episodes: int | None
+    close_step: int | None = None
+
+    @property
+    def open(self) -> bool:
+        """Still waiting for ``close_step``."""
+        return self.close_step is not None
+
+    def closes_at(self, steps: int) -> bool:
+        return self.close_step is not None and steps >= self.close_step
+
+    def closed(self, started: int) -> RmaWindow:
+        return RmaWindow(int(started))
+
+    def active(self, started: int) -> bool:
+        """Whether the next training episode (``started`` so far) earns R_MA."""
+        return self.open or self.episodes is None or started < self.episodes
+
+
+def rma_window(train: TrainConfig, model: ModelConfig) -> RmaWindow:
+    """The run's R_MA window: ``rma_episodes`` when given; else the paper's share (1/15) of the run's episodes
+    (``total_episodes``), or of its steps when only ``total_steps`` caps it (episodes have no fixed length)."""
+    if model.rma == "off":
+        return RmaWindow(0)
+    if model.rma == "all":
+        return RmaWindow(None)
+    if model.rma_episodes:
+        return RmaWindow(model.rma_episodes)
+    if train.total_episodes:
+        return RmaWindow(max(1, round(RMA_SHARE * train.total_episodes)))
+    return RmaWindow(None, close_step=max(1, round(RMA_SHARE * train.total_steps)))
+
+
+def reward_config(model: ModelConfig, window: RmaWindow | None = None) -> RewardConfig:
+    """The env's reward for this model: its own R_MA terms only, paid in ``window`` (default: the model's own
+    ``rma_episodes``, or the paper's 0.2M episodes where that is left to the run)."""
     paid = set(model.reward_terms())
     zeroed = {term: 0.0 for term in REWARD_TERMS if term not in paid}
-    episodes = {"off": 0, "all": None, "early": model.rma_episodes}[model.rma]
-    return RewardConfig(**zeroed, meta_ability_episodes=episodes)
+    if window is None:
+        window = RmaWindow({"off": 0, "all": None, "early": model.rma_episodes or PAPER_META_ABILITY_EPISODES}[model.rma])
+    return RewardConfig(**zeroed, meta_ability_episodes=window.episodes)
+
+
+def close_rma_window(env: Any, window: RmaWindow) -> None:
+    """Tell a training env (in-process, worker or single) the episodes a closed window holds."""
+    env.set_meta_ability_episodes(window.episodes)
 
 
 def open_dataset(data: str | Path) -> OfflineDataset:
@@ -83,8 +135,9 @@ def train_scenes(dataset: OfflineDataset, rank: int = 0, world: int = 1) -> list
 
 
 def train_task(train: TrainConfig, model: ModelConfig) -> TaskConfig:
-    """The training task: the run's task options, paying this model's reward."""
-    return train.task_config("train", reward_config(model))
+    """The training task: the run's task options, paying this model's reward in the run's R_MA window (an open
+    window pays until the trainer closes it)."""
+    return train.task_config("train", reward_config(model, rma_window(train, model)))
 
 
 def make_train_env(dataset: OfflineDataset, train: TrainConfig, model: ModelConfig, num_envs: int,

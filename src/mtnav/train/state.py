@@ -4,7 +4,9 @@ A training checkpoint is an ordinary model checkpoint (:mod:`mtnav.models.checkp
 reads it) whose ``extra`` holds the rest of the run as plain data, so it loads with ``weights_only=True``.
 Resuming must give the run that was never interrupted (on CPU), so besides the RNGs of torch, numpy and Python
 it stores the vector env's episode state — its arrays, memories, current episodes and generator — and the
-policy's LSTM state: the resumed run continues mid-episode exactly where the checkpoint was taken.
+policy's LSTM state: the resumed run continues mid-episode exactly where the checkpoint was taken. The window of
+the last episodes' metrics behind the logged curves is stored too (``episode_stats``), so the resumed run also
+logs what the uninterrupted one would.
 
 Files: ``checkpoints/ckpt-<step>.pt`` (the last ``keep_last`` are kept) and ``checkpoints/best.pt`` (the best
 on **val**, by success then SPL); written atomically, so a run killed at any moment leaves only whole files.

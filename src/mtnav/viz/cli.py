@@ -137,6 +137,7 @@ def run_curves(items: list[str], out: Path, metric: str) -> int:
     """``mtnav viz curves LABEL=RUN[,RUN...] ... --out FILE.png``: the curves, and their data as FILE.json."""
     import json
 
+    from mtnav.fileio import atomic_write_text
     from mtnav.viz.curves import learning_curves
 
     if not items:
@@ -153,7 +154,7 @@ def run_curves(items: list[str], out: Path, metric: str) -> int:
         runs[label] = folders
     png = out if out.suffix == ".png" else out / "curves.png"
     path, data = learning_curves(png, runs, metric)
-    png.with_suffix(".json").write_text(json.dumps({"metric": metric, "curves": data}, indent=1))
+    atomic_write_text(png.with_suffix(".json"), json.dumps({"metric": metric, "curves": data}, indent=1))
     for label, c in data.items():
         pts = ", ".join(f"{s}: {m:.1f}" for s, m in zip(c["steps"], c["mean"]))
         print(f"{label} ({c['seeds']} seeds): {pts}")

@@ -13,7 +13,7 @@ train:
   preset: quick
   options: {total_steps: 300000, val_interval: 100000, val_episodes: 15, ckpt_interval: 100000}
   # R_MA in the first 1,200 of ~18k training episodes, about the paper's 0.2M of 3M
-  model_options: {size: small, rma_episodes: 1200}
+  model_options: {size: small}  # R_MA: the paper's share (1/15) of each run's length
 eval:
   record_episodes: 10
 experiments: [random, baseline, it_st, it_st_nt, it_st_nt_et, mt, no_mtc, no_rma, rma_all, doa, mt_zs_18_4,

@@ -20,7 +20,7 @@ train:
   preset: quick
   options: {total_steps: 250000, val_interval: 50000, val_episodes: 25, ckpt_interval: 50000, keep_last: 1}
   # R_MA in the first 1,000 of ~15k training episodes, about the paper's 0.2M of 3M
-  model_options: {size: small, rma_episodes: 1000}
+  model_options: {size: small}  # R_MA: the paper's share (1/15) of each run's length
 eval:
   record_episodes: 10
 experiments: [random, baseline, it_st, it_st_nt, it_st_nt_et, mt, no_mtc, no_rma, rma_all, doa, mt_zs_18_4,
