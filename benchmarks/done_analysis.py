@@ -5,7 +5,7 @@ state from which a goal instance is visible: where Done would succeed) and the d
 failures: how many are bump loops (>= 20 collided steps in a row), how many passed a goal-visible state. Then
 the SR/SPL had Done been called at the first goal-visible state, and what the detector gave the agent there:
 the share of goal-visible steps with no target detection, where the release's Done gate (0.58 x c) makes the
-Done logit exactly 0.
+Done logit exactly 0; and the share of MoveAheads among the actions (of all episodes, of the failures).
 
     python benchmarks/done_analysis.py DATA EVAL.json [EVAL.json ...]
 
@@ -20,7 +20,7 @@ from statistics import mean, median
 
 import numpy as np
 
-from mtnav.constants import CLASS_INDEX
+from mtnav.constants import CLASS_INDEX, MOVE_AHEAD
 from mtnav.offline.reader import OfflineDataset
 
 BUMP_LOOP = 20
@@ -39,6 +39,7 @@ def analyse(data: OfflineDataset, path: str) -> dict[str, float]:
     scenes: dict[str, object] = {}
     wins_before, wins_dwell, oracle_spl, conf_at_first, undetected = [], [], [], [], []
     fails = loops = fails_passed = oracle_wins = 0
+    ahead_all, ahead_fail = [], []
     for e in episodes:
         if "steps" not in e:
             raise SystemExit(f"{path}: episode {e.get('episode_id')} has no steps: evaluate with --record")
@@ -53,6 +54,10 @@ def analyse(data: OfflineDataset, path: str) -> dict[str, float]:
             undetected.append(float(np.mean(conf[acting] <= 0)))
         first = int(np.argmax(acting)) if acting.any() else -1
         L, best = e["ep_length"], e["best_length"]
+        ahead = float(np.mean(np.asarray(e["steps"]["actions"]) == MOVE_AHEAD))
+        ahead_all.append(ahead)
+        if e["success"] != 1.0:
+            ahead_fail.append(ahead)
         if first >= 0:
             oracle_wins += 1
             oracle_spl.append(best / max(best, first + 1))
@@ -74,6 +79,7 @@ def analyse(data: OfflineDataset, path: str) -> dict[str, float]:
         "oracle_stop_sr": 100 * oracle_wins / n, "oracle_stop_spl": 100 * sum(oracle_spl) / n,
         "target_conf_at_first_visible_median": median(conf_at_first) if conf_at_first else 0.0,
         "undetected_share_of_visible_steps": 100 * mean(undetected) if undetected else 0.0,
+        "move_ahead_share": 100 * mean(ahead_all), "move_ahead_share_failures": 100 * mean(ahead_fail or [0.0]),
     }
 
 

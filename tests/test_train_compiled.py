@@ -84,6 +84,8 @@ def test_auto_compiles_long_runs_only():
     assert wants_compile("on", 10, cpu) and not wants_compile("off", 10**9, cpu)
     assert not wants_compile("auto", 0, cpu, bf16=True)  # compiled bf16 autocast was slower on a CPU
     assert wants_compile("on", 0, cpu, bf16=True)
+    assert not wants_compile("auto", 0, cpu, dropout=True)  # dropout's eager random stream splits the graph
+    assert wants_compile("on", 0, cpu, dropout=True)
 
 
 def test_threads_zero_starts_from_the_free_cores_and_keeps_deciding(test_dataset, monkeypatch):

@@ -108,7 +108,8 @@ class BatchedTrainer:
                                           fused=self.device.type in ("cpu", "cuda"))
         self.keys = [CELLS if k == "image" and self.cells else k for k in self.policy.required_inputs]
         # the rollout's policy step, eager or compiled (a compiled step differentiates its graph whole: no tape)
-        self.step = PolicyStep(self.policy, wants_compile(cfg.compile, cfg.total_steps, self.device, self.bf16))
+        self.step = PolicyStep(self.policy, wants_compile(cfg.compile, cfg.total_steps, self.device, self.bf16,
+                                                       dropout=self.model_cfg.dropout > 0))
         self._graph = None
         self._tape: InputTape | None = None
         self._cells_taped: CellTape | None = None

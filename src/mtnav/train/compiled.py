@@ -8,7 +8,7 @@ not know which one it got.
 
 ``compile`` (training option): ``off``; ``on``; ``auto`` — on for runs long enough to pay the compile back
 (:data:`AUTO_MIN_STEPS`; the first compile here takes about 50 s, later ones about 5 s from Inductor's cache), except
-bf16 autocast on a CPU, where it does not pay (:func:`wants_compile`). Dropout
+bf16 autocast or dropout on a CPU, where it does not pay (:func:`wants_compile`). Dropout
 draws through eager's random stream (``fallback_random``), so a compiled run is seeded like an eager one. If the
 compile fails (no C++ compiler, an unsupported op), the step logs why and runs eager: slower, never wrong.
 
@@ -82,12 +82,16 @@ def compile_clock() -> CompileClock:
     return _CLOCK
 
 
-def wants_compile(mode: str, total_steps: int, device: torch.device, bf16: bool = False) -> bool:
+def wants_compile(mode: str, total_steps: int, device: torch.device, bf16: bool = False,
+                  dropout: bool = False) -> bool:
     """Whether the ``compile`` option asks for a compiled step on ``device`` for a run of ``total_steps``.
 
     ``auto`` leaves bf16 autocast on a CPU eager: measured side by side (``mtnav bench train``, 2 cores), the
     compiled ``paper`` model in bf16 ran 1,017 env steps/s against eager's 1,235, while the ``small`` model in fp32
-    ran 4,040 against 2,790.
+    ran 4,040 against 2,790. It also leaves a model with dropout on a CPU eager: its masks are drawn through eager's
+    random stream (``fallback_random``), which splits the compiled graph, and the ``small`` model with the paper's
+    dropout 0.3 ran 4,025 env steps/s compiled against eager's 4,811 (without dropout 4,767 against 3,768; issue
+    #25, a fresh clone, warm cache).
     """
     if mode == "on":
         return True
@@ -95,7 +99,7 @@ def wants_compile(mode: str, total_steps: int, device: torch.device, bf16: bool 
         return False
     long_run = total_steps == 0 or total_steps >= AUTO_MIN_STEPS  # 0: capped by episodes, i.e. the long presets
     if device.type == "cpu":
-        return long_run and not bf16
+        return long_run and not bf16 and not dropout
     return long_run and device.type == "cuda"
 
 
