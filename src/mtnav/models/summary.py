@@ -68,7 +68,7 @@ def model_summary(preset: str, overrides: Iterable[str] | Mapping[str, Any] = ()
     lines = [f"mtnav model summary: preset {preset} (size {cfg.size}, agent {cfg.agent})"]
     if cfg.agent == "thinking":
         lines.append(f"thinkings: {', '.join(cfg.thinkings)}; MTC {'on' if cfg.mtc else 'off'}; "
-                     f"R_MA {cfg.rma}" + (f" (first {cfg.rma_episodes} episodes)" if cfg.rma == "early" else "")
+                     f"R_MA {cfg.rma}" + (f" ({_window(cfg.rma_episodes)})" if cfg.rma == "early" else "")
                      + (f": {', '.join(cfg.reward_terms())}" if cfg.rma != "off" else ""))
         if cfg.zero_shot:
             lines.append(f"zero-shot: split {cfg.zs_split}, {cfg.embedding_dim}-d target embeddings")
@@ -107,3 +107,8 @@ def model_summary(preset: str, overrides: Iterable[str] | Mapping[str, Any] = ()
         print("\n".join(lines))
         print(json.dumps(figures, sort_keys=True))
     return figures
+
+
+def _window(episodes: int) -> str:
+    """The early R_MA window in words: fixed, or the paper's share of the run (resolved by the trainer)."""
+    return f"first {episodes} episodes" if episodes else "the run's first 1/15, as the paper's 0.2M of 3M episodes"
