@@ -167,6 +167,9 @@ def run_budget(preset: str, out: str | Path | None = None, jobs: int | None = No
     wanted, todo = plan_jobs(budget, out, fingerprints, allow_train, only, left_out, embeddings)
     log.info(f"report {budget.name}: {len(wanted)} (experiment, seed) jobs, {len(todo)} to run, {jobs} at a time, "
              f"output {out}")
+    from mtnav.experiments.plan import plan, plan_text
+
+    log.info(plan_text(budget, plan(budget, out, only, left_out), jobs))
     done, failures = run_jobs(budget, out, todo, jobs, allow_train, embeddings)
     return BudgetRun(budget, out, data, fingerprints, embeddings, left_out, only, done, failures)
 

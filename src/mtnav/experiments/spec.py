@@ -28,7 +28,8 @@ class ExperimentError(MtnavError, ValueError):
 
 EXPERIMENT_KEYS = {"description", "dataset", "model", "model_overrides", "train_overrides"}
 BUDGET_KEYS = {"description", "seeds", "jobs", "datasets", "train", "eval", "experiments", "figure_experiment",
-               "first_seed_only", "seed_counts", "experiment_options"}
+               "first_seed_only", "seed_counts", "experiment_options", "plan"}
+PLAN_KEYS = {"steps", "rates"}
 DATASET_KEYS = {"path", "scenes", "split", "episodes"}
 TRAIN_KEYS = {"preset", "options", "model_options"}
 EVAL_KEYS = {"record_episodes"}
@@ -90,6 +91,10 @@ class Budget:
     seed_counts: dict[str, int] = field(default_factory=dict)  # experiment -> run at its first N seeds only
     # experiment -> training or model options applied after everything else (e.g. a longer run for one row)
     experiment_options: dict[str, dict[str, Any]] = field(default_factory=dict)
+    # the compute plan's guesses (mtnav.experiments.plan): expected env steps a run and env steps/s of one job,
+    # per experiment or under "default"
+    plan_steps: dict[str, int] = field(default_factory=dict)
+    plan_rates: dict[str, float] = field(default_factory=dict)
     source: str = ""
 
     def seeds_of(self, experiment: str) -> tuple[int, ...]:
@@ -207,6 +212,14 @@ def load_budget(name: str) -> Budget:
     unknown = sorted(set(ev) - EVAL_KEYS)
     if unknown:
         raise ExperimentError(f"{path}: unknown key(s) under 'eval': {', '.join(unknown)}")
+    plan = _need(data, "plan", dict, path, {})
+    unknown = sorted(set(plan) - PLAN_KEYS)
+    if unknown:
+        raise ExperimentError(f"{path}: unknown key(s) under 'plan': {', '.join(unknown)} (it has steps, rates)")
+    for key in PLAN_KEYS:
+        for e, v in (plan.get(key) or {}).items():
+            if not isinstance(v, (int, float)) or isinstance(v, bool) or v <= 0:
+                raise ExperimentError(f"{path}: 'plan.{key}' gives {e!r} {v!r}; want a number > 0")
     jobs = _need(data, "jobs", int, path, 1)
     if jobs < 1:
         raise ExperimentError(f"{path}: key 'jobs' must be >= 1, got {jobs}")
@@ -220,9 +233,13 @@ def load_budget(name: str) -> Budget:
         record_episodes=_need(ev, "record_episodes", int, path, 10),
         first_seed_only=tuple(_need(data, "first_seed_only", list, path, [])),
         seed_counts=dict(_need(data, "seed_counts", dict, path, {})),
-        experiment_options=dict(_need(data, "experiment_options", dict, path, {})), source=str(path))
+        experiment_options=dict(_need(data, "experiment_options", dict, path, {})),
+        plan_steps={k: int(v) for k, v in (plan.get("steps") or {}).items()},
+        plan_rates={k: float(v) for k, v in (plan.get("rates") or {}).items()}, source=str(path))
     for key, names in (("first_seed_only", budget.first_seed_only), ("seed_counts", budget.seed_counts),
-                       ("experiment_options", budget.experiment_options)):
+                       ("experiment_options", budget.experiment_options),
+                       ("plan.steps", {k: 0 for k in budget.plan_steps if k != "default"}),
+                       ("plan.rates", {k: 0 for k in budget.plan_rates if k != "default"})):
         stray = [e for e in names if e not in budget.experiments]
         if stray:
             raise ExperimentError(f"{path}: {key!r} names {stray[0]!r}, which is not one of 'experiments'")

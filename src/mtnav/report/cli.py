@@ -21,10 +21,14 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--embeddings", default=None, metavar="GLOVE|minilm",
                    help="class embeddings for the zero-shot experiments (a GloVe .txt/.hdf5 file, or minilm); "
                         "without them Tables 4 and 9 are left out")
+    p.add_argument("--plan", action="store_true",
+                   help="print the compute plan (runs left, env steps, hours) and exit without training")
     p.set_defaults(func=run)
 
 
 def run(args: argparse.Namespace) -> int:
+    if args.plan:
+        return _print_plan(args)
     from mtnav.report.build import make_report
 
     result = make_report(args.preset, args.out, jobs=args.jobs, allow_train=not args.no_train, only=args.only,
@@ -36,3 +40,15 @@ def run(args: argparse.Namespace) -> int:
     if result.missing:
         print(f"  missing: {', '.join(result.missing)}")
     return 0 if result.complete or args.only else 1
+
+
+def _print_plan(args: argparse.Namespace) -> int:
+    from pathlib import Path
+
+    from mtnav.experiments.plan import plan, plan_text
+    from mtnav.experiments.spec import load_budget
+
+    budget = load_budget(args.preset)
+    out = Path(args.out) if args.out else Path("reports") / budget.name
+    print(plan_text(budget, plan(budget, out, args.only), args.jobs or budget.jobs))
+    return 0

@@ -159,7 +159,10 @@ class BatchedTrainer:
         return int(t.item())
 
     def _finished(self) -> bool:
-        return self.book.finished(self.steps, self.episodes)
+        done = self.book.finished(self.steps, self.episodes)
+        if self.distributed and self.cfg.plateau_window:  # rank 0 alone validates: every rank takes its verdict
+            done = self._sum(float(done)) > 0
+        return done
 
     # --------------------------------------------------------------------------------------------- rollout
     def collect(self) -> int:

@@ -24,6 +24,7 @@ from mtnav.fileio import disk_full_error
 from mtnav.train.common import EpisodeStats, RunLogger, Validator, better, write_summary
 from mtnav.train.config import TrainConfig
 from mtnav.train.state import load_latest_train_state, save_best, save_train_state
+from mtnav.train.stopping import stop_reason
 
 Extra = Callable[[], dict[str, Any]]  # the checkpoint's "extra" payload, made when a checkpoint is written
 F = TypeVar("F", bound=Callable[..., Any])
@@ -48,6 +49,9 @@ class RunBook:
         self.cfg, self.run_dir, self.main = cfg, run_dir, main
         self.stats = EpisodeStats()
         self.best: dict[str, Any] | None = None  # the best validation so far, with its step
+        self.curve: list[tuple[int, float]] = []  # (step, val SR %) of every validation: the plateau rule reads it
+        self.last_val: dict[str, Any] | None = None  # the newest validation, which a second call at its step reuses
+        self.stopped: str | None = None  # why the run stopped (plateau, total_steps, total_episodes)
         self.last_ckpt: Path | None = None
         self.validator: Validator | None = None
         self.logger: RunLogger | None = None
@@ -71,10 +75,12 @@ class RunBook:
         self.logger = RunLogger(self.run_dir, self.cfg, steps, enabled=self.main, resume=resume)
 
     def finished(self, steps: int, episodes: int) -> bool:
-        """The run has reached ``total_steps`` or ``total_episodes`` (whichever is set)."""
+        """The run has reached ``total_steps`` or ``total_episodes`` (whichever is set), or its val curve has
+        flattened under the plateau rule; :attr:`stopped` says which."""
         cfg = self.cfg
-        return (cfg.total_steps > 0 and steps >= cfg.total_steps) or (
-            cfg.total_episodes > 0 and episodes >= cfg.total_episodes)
+        self.stopped = stop_reason(cfg.plateau_rule(), self.curve, steps, cfg.total_steps, episodes,
+                                   cfg.total_episodes)
+        return self.stopped is not None
 
     @_says_what_is_kept
     def log(self, steps: int, episodes: int, fps: float, losses: Mapping[str, float] | None = None,
@@ -94,7 +100,11 @@ class RunBook:
         """Validate ``model`` (None where this process does not validate); a new best is saved as ``best.pt``."""
         if self.validator is None:
             return None
+        if self.last_val is not None and self.last_val["step"] == steps:  # the plateau stop's final validation
+            return {k: v for k, v in self.last_val.items() if k != "step"}
         summary = self.validator(model)
+        self.curve.append((steps, 100.0 * float(summary.get("success") or 0.0)))
+        self.last_val = {"step": steps, **summary}
         self.logger.scalars(steps, {k: v for k, v in summary.items() if isinstance(v, float)}, "valid-metrics")
         self.logger.line("val", {"step": steps, **summary})
         if better(summary, self.best):
@@ -110,7 +120,8 @@ class RunBook:
     def extra(self, optimizer: torch.optim.Optimizer, counters: dict[str, int], **more: Any) -> dict[str, Any]:
         """The part of a checkpoint's ``extra`` every trainer writes, plus the trainer's own ``more``."""
         return {"name": self.cfg.run_name, "train_config": self.cfg.to_dict(), "optimizer": optimizer.state_dict(),
-                "counters": counters, "best": self.best, "episode_stats": self.stats.state_dict(), **more}
+                "counters": counters, "best": self.best, "episode_stats": self.stats.state_dict(),
+                "val_curve": [list(p) for p in self.curve], **more}
 
     def resume(self, restore: Callable[[dict[str, Any]], None]) -> dict[str, Any] | None:
         """Load the newest intact checkpoint and ``restore(payload)`` the weights and optimiser from it; returns
@@ -128,6 +139,7 @@ class RunBook:
             raise CheckpointError(f"{path}: does not fit this run's model and optimizer: {e}") from None
         extra = payload["extra"]
         self.best, self.last_ckpt = extra.get("best"), path
+        self.curve = [(int(s), float(sr)) for s, sr in extra.get("val_curve", [])]  # none before the rule existed
         if isinstance(extra.get("episode_stats"), dict):  # a checkpoint from before it was kept: an empty window
             self.stats.load_state_dict(extra["episode_stats"])
         return extra
@@ -137,7 +149,10 @@ class RunBook:
         """The run's result (``record`` plus the best validation and the last checkpoint), written as its summary."""
         from mtnav.platform import platform_info
 
+        rule = self.cfg.plateau_rule()
         out = {**record, "best_val": self.best, "checkpoint": str(self.last_ckpt) if self.last_ckpt else None,
+               "stop": {"step": record.get("steps"), "reason": self.stopped, "rule": rule.describe(),
+                        "val_curve": [list(p) for p in self.curve]},
                "platform": platform_info()}
         if self.writes:
             write_summary(self.run_dir, out)

@@ -21,6 +21,7 @@ from typing import TYPE_CHECKING, Any
 from mtnav.errors import MissingFileError
 from mtnav.models.config import ConfigError, ModelConfig, is_model_option, parse_value
 from mtnav.options import typed_value
+from mtnav.train.stopping import PlateauRule
 from mtnav.models.presets import preset_config
 
 if TYPE_CHECKING:  # imported where a task is built: the CLI reads this module without loading the env
@@ -51,6 +52,11 @@ class TrainConfig:
     data: str = DEFAULT_DATA
     total_steps: int = 0  # environment steps; 0 = no cap (then total_episodes must cap)
     total_episodes: int = 0  # training episodes; 0 = no cap
+    # the plateau rule (mtnav.train.stopping): stop once the best val SR rose < plateau_delta points over the last
+    # plateau_window steps, not before min_steps; total_steps stays the maximum
+    plateau_window: int = 0  # environment steps; 0 = off (the run trains to its cap)
+    plateau_delta: float = 2.0  # SR points
+    min_steps: int = 0
     # the task (the paper's rules by default; each alternative is this project's earlier behaviour)
     collisions: str = "move_ahead"  # what CP and R_o count: failed MoveAheads | any failed action
     move_ahead_on_collision: bool = True  # the MoveAhead bonus also for a MoveAhead that bumps (paper: "outputs")
@@ -125,12 +131,24 @@ class TrainConfig:
                      "keep_last", "log_interval"):
             if getattr(self, name) < 1:
                 raise TrainConfigError(f"training option {name!r} must be >= 1, got {getattr(self, name)}")
-        for name in ("total_steps", "total_episodes", "val_interval", "ckpt_interval", "threads", "env_workers"):
+        for name in ("total_steps", "total_episodes", "val_interval", "ckpt_interval", "threads", "env_workers",
+                     "plateau_window", "min_steps"):
             if getattr(self, name) < 0:
                 raise TrainConfigError(f"training option {name!r} must be >= 0, got {getattr(self, name)}")
         if self.total_steps == 0 and self.total_episodes == 0:
             raise TrainConfigError("training options 'total_steps' and 'total_episodes' are both 0: set one to cap "
                                    "the run")
+        if self.plateau_window:
+            if not self.val_interval or self.plateau_window < self.val_interval:
+                raise TrainConfigError(f"training option 'plateau_window' ({self.plateau_window}) needs validations "
+                                       f"within it: set 'val_interval' to at most {self.plateau_window}")
+            if not self.total_steps:
+                raise TrainConfigError("training option 'plateau_window' needs 'total_steps' as the run's maximum")
+            if not self.plateau_delta > 0:
+                raise TrainConfigError(f"training option 'plateau_delta' must be > 0, got {self.plateau_delta}")
+        if self.total_steps and self.min_steps > self.total_steps:
+            raise TrainConfigError(f"training option 'min_steps' ({self.min_steps}) is above 'total_steps' "
+                                   f"({self.total_steps})")
         for name in ("lr", "adam_eps", "max_grad_norm", "ppo_clip"):
             if not getattr(self, name) > 0:
                 raise TrainConfigError(f"training option {name!r} must be > 0, got {getattr(self, name)}")
@@ -148,6 +166,10 @@ class TrainConfig:
             raise TrainConfigError(f"training option 'ppo_minibatches' ({self.ppo_minibatches}) must divide "
                                    f"'num_envs' ({self.num_envs}): minibatches hold whole environments")
         self.model_config()  # the model preset and its overrides must make a valid model
+
+    def plateau_rule(self) -> PlateauRule:
+        """The run's early-stopping rule (inactive when ``plateau_window`` is 0)."""
+        return PlateauRule(self.plateau_window, self.plateau_delta, self.min_steps)
 
     def task_config(self, mode: str = "train", rewards: RewardConfig | None = None) -> TaskConfig:
         """The task this run trains (``mode="train"``) or validates on, with the run's task options."""

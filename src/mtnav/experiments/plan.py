@@ -1,0 +1,124 @@
+"""The compute plan of a report: how many environment steps its pending runs still need, and how long that takes.
+
+Printed before anything trains (and alone by ``mtnav report PRESET --plan``), so a report of several hours is
+sized before it starts. A run's length under the plateau rule is not known in advance: the plan takes the
+budget's expected length (``plan.steps``, from the learning-curve study) and also states the worst case, every
+run to its maximum. The rate of a run is measured where it can be: finished runs of the same experiment under
+``OUT`` (their ``steps / seconds``), else the budget's ``plan.rates`` (env steps/s of one job beside the others,
+measured on the machine the budget was written for). A finished run counts nothing; a partial one counts what is
+left after its last checkpoint.
+"""
+
+from __future__ import annotations
+
+import json
+from dataclasses import dataclass
+from pathlib import Path
+
+from mtnav.experiments.runner import Job, run_dir, run_state
+from mtnav.experiments.spec import Budget, load_experiment
+
+DEFAULT_RATE = 1500.0  # env steps/s of one job, when neither the budget nor a finished run says
+
+
+@dataclass(frozen=True)
+class PlannedRun:
+    job: Job
+    state: str  # missing | partial | done | eval-only
+    done_steps: int  # steps already trained (the newest checkpoint's, or the finished run's)
+    expected_steps: int  # the plan's guess of the run's whole length
+    max_steps: int
+    rate: float  # env steps/s of this job
+    rate_source: str  # "measured" (a finished run of this experiment) or "budget"
+
+    @property
+    def seconds(self) -> float:
+        return max(self.expected_steps - self.done_steps, 0) / self.rate if self.state not in ("done", "eval-only") else 0.0
+
+    @property
+    def worst_seconds(self) -> float:
+        return max(self.max_steps - self.done_steps, 0) / self.rate if self.state not in ("done", "eval-only") else 0.0
+
+
+def _summary(folder: Path) -> dict | None:
+    try:
+        return json.loads((folder / "metrics" / "summary.json").read_text())
+    except (OSError, ValueError):
+        return None
+
+
+def _checkpoint_step(folder: Path) -> int:
+    from mtnav.train.state import checkpoint_files
+
+    files = checkpoint_files(folder / "checkpoints") if (folder / "checkpoints").is_dir() else []
+    return max((s for s, _ in files), default=0)
+
+
+def _options(budget: Budget, experiment: str) -> dict:
+    return {**budget.train_options, **budget.experiment_options.get(experiment, {})}
+
+
+def measured_rate(budget: Budget, out: Path, experiment: str) -> float | None:
+    """Mean env steps/s of the finished runs of ``experiment`` under ``out`` (None: none finished yet)."""
+    rates = []
+    for seed in budget.seeds_of(experiment):
+        s = _summary(run_dir(out, Job(experiment, seed)))
+        if s and s.get("seconds"):
+            rates.append(float(s["steps"]) / float(s["seconds"]))
+    return sum(rates) / len(rates) if rates else None
+
+
+def plan(budget: Budget, out: Path, only: list[str] | None = None, left_out: list[str] | None = None
+         ) -> list[PlannedRun]:
+    """Every (experiment, seed) of ``budget`` with what it still needs."""
+    rows = []
+    for name in budget.experiments:
+        if (only and name not in only) or (left_out and name in left_out):
+            continue
+        exp = load_experiment(name)
+        opts = _options(budget, name)
+        max_steps = int(opts.get("total_steps", 0))
+        expected = int(budget.plan_steps.get(name, budget.plan_steps.get("default", max_steps)))
+        expected = min(expected, max_steps) if max_steps else expected
+        measured = measured_rate(budget, out, name)
+        rate = measured or float(budget.plan_rates.get(name, budget.plan_rates.get("default", DEFAULT_RATE)))
+        for seed in budget.seeds_of(name):
+            job = Job(name, seed)
+            if not exp.trains:
+                rows.append(PlannedRun(job, "eval-only", 0, 0, 0, rate, "budget"))
+                continue
+            folder = run_dir(out, job)
+            state = run_state(folder)
+            done = 0
+            if state == "done":
+                done = int((_summary(folder) or {}).get("steps", max_steps))
+            elif state == "partial":
+                done = _checkpoint_step(folder)
+            rows.append(PlannedRun(job, state, done, max(expected, done), max_steps, rate,
+                                   "measured" if measured else "budget"))
+    return rows
+
+
+def plan_text(budget: Budget, rows: list[PlannedRun], jobs: int) -> str:
+    """The plan as a few readable lines: the runs left, their steps, and the hours at ``jobs`` side by side."""
+    pending = [r for r in rows if r.state in ("missing", "partial")]
+    steps = sum(max(r.expected_steps - r.done_steps, 0) for r in pending)
+    worst = sum(max(r.max_steps - r.done_steps, 0) for r in pending)
+    hours, worst_hours = (sum(r.seconds for r in pending) / 3600 / jobs,
+                          sum(r.worst_seconds for r in pending) / 3600 / jobs)
+    lines = [f"compute plan of report {budget.name!r}: {len(rows)} runs, {sum(r.state == 'done' for r in rows)} done, "
+             f"{sum(r.state == 'partial' for r in rows)} partial, {sum(r.state == 'missing' for r in rows)} to train, "
+             f"{jobs} side by side",
+             f"  expected: {steps / 1e6:.1f}M env steps, about {hours:.1f} h; worst case (every run to its maximum): "
+             f"{worst / 1e6:.1f}M steps, {worst_hours:.1f} h (evaluations not counted)"]
+    by_exp: dict[str, list[PlannedRun]] = {}
+    for r in pending:
+        by_exp.setdefault(r.job.experiment, []).append(r)
+    for name, rs in by_exp.items():
+        left = sum(max(r.expected_steps - r.done_steps, 0) for r in rs)
+        lines.append(f"  {name:<18} {len(rs)} run(s), {left / 1e6:.2f}M steps left at {rs[0].rate:,.0f} steps/s "
+                     f"({rs[0].rate_source}), max {rs[0].max_steps / 1e6:.2f}M each")
+    return "\n".join(lines)
+
+
+__all__ = ["PlannedRun", "measured_rate", "plan", "plan_text"]

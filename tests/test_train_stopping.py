@@ -1,0 +1,117 @@
+"""The plateau rule: on synthetic val curves, and in a run whose validations are scripted."""
+
+from __future__ import annotations
+
+import json
+
+import pytest
+
+from mtnav.train import bookkeeping
+from mtnav.train.config import TrainConfigError, train_config
+from mtnav.train.run import train
+from mtnav.train.stopping import PlateauRule, stop_reason
+
+RULE = PlateauRule(window=1_000_000, delta=2.0, min_steps=1_500_000)
+
+
+def _curve(*srs: float, every: int = 250_000) -> list[tuple[int, float]]:
+    return [(every * (i + 1), sr) for i, sr in enumerate(srs)]
+
+
+def _first_stop(rule: PlateauRule, curve: list[tuple[int, float]]) -> int | None:
+    """The step at which a run validated along ``curve`` stops (None: it trains to its maximum)."""
+    for i in range(1, len(curve) + 1):
+        if rule.reached(curve[:i]):
+            return curve[i - 1][0]
+    return None
+
+
+def test_a_flat_curve_stops_at_the_minimum_length():
+    # 250k..: flat at 45; the first step with a validation one window back is 1.25M, the minimum is 1.5M
+    assert _first_stop(RULE, _curve(*[45.0] * 12)) == 1_500_000
+
+
+def test_a_rising_curve_trains_on_until_it_flattens():
+    # +3 points every 250k up to 2M, then flat: at 2.75M the best (24) is 24 - 21 (best at 1.75M) = 3 above; at
+    # 3M it is 24 - 24 = 0 above the best at 2M
+    srs = [3.0 * i for i in range(1, 9)] + [24.0] * 8
+    assert _first_stop(RULE, _curve(*srs)) == 3_000_000
+
+
+def test_a_curve_that_rises_slowly_but_steadily_keeps_training():
+    # +0.6 points every 250k is +2.4 a million steps: never below the 2-point rise the rule asks for
+    assert _first_stop(RULE, _curve(*[10 + 0.6 * i for i in range(20)])) is None
+
+
+def test_the_best_so_far_counts_not_the_last_validation():
+    # a dip after a peak: the best stays 50, so the curve has not risen one window after the peak
+    srs = [20.0, 35.0, 50.0, 40.0, 42.0, 44.0, 46.0, 48.0]
+    assert _first_stop(PlateauRule(1_000_000, 2.0, 0), _curve(*srs)) == 1_750_000
+    # rising by exactly delta is rising: stop needs strictly less
+    assert not PlateauRule(500_000, 2.0, 0).reached(_curve(10.0, 10.0, 12.0))
+    assert PlateauRule(500_000, 2.0, 0).reached(_curve(10.0, 10.0, 11.99))
+
+
+def test_an_inactive_rule_never_stops_and_the_caps_come_first():
+    assert _first_stop(PlateauRule(0), _curve(*[45.0] * 12)) is None
+    flat = _curve(*[45.0] * 8)
+    assert stop_reason(RULE, flat, 2_000_000, 2_000_000, 10, 0) == "total_steps"
+    assert stop_reason(RULE, flat, 1_000_000, 0, 500, 500) == "total_episodes"
+    assert stop_reason(RULE, flat, 2_000_000, 4_000_000, 10, 0) == "plateau"
+    assert stop_reason(RULE, flat, 2_010_000, 4_000_000, 10, 0) is None  # only decided at a validation
+
+
+def test_the_options_are_checked(test_dataset):
+    base = [f"data={test_dataset}", "total_steps=1000"]
+    with pytest.raises(TrainConfigError, match="val_interval"):
+        train_config("quick", [*base, "plateau_window=500", "val_interval=0"])
+    with pytest.raises(TrainConfigError, match="val_interval"):
+        train_config("quick", [*base, "plateau_window=100", "val_interval=200"])
+    with pytest.raises(TrainConfigError, match="min_steps"):
+        train_config("quick", [*base, "min_steps=2000"])
+    with pytest.raises(TrainConfigError, match="plateau_delta"):
+        train_config("quick", [*base, "plateau_window=500", "val_interval=100", "plateau_delta=0"])
+
+
+class _Scripted:
+    """Stands in for the validator: returns the next SR of a script, and counts its calls."""
+
+    script: list[float] = []
+    calls = 0
+
+    def __init__(self, *args, **kwargs) -> None:
+        pass
+
+    def __call__(self, model) -> dict[str, float]:
+        sr = _Scripted.script[min(_Scripted.calls, len(_Scripted.script) - 1)]
+        _Scripted.calls += 1
+        return {"success": sr, "spl": sr / 2, "episodes": 8.0}
+
+
+TINY = ["num_envs=8", "rollout=10", "val_episodes=2", "val_envs=4", "progress=false", "threads=1",
+        "lstm_hidden=32", "fusion_channels=4", "compile=off"]
+RULED = ["val_interval=80", "ckpt_interval=80", "plateau_window=240", "plateau_delta=2", "keep_last=10"]
+
+
+def test_a_run_stops_where_its_scripted_curve_flattens_and_a_resume_keeps_the_curve(test_dataset, tmp_path,
+                                                                                     monkeypatch):
+    # val SR 10, 30, 31, 31.5, 31.8 at steps 80..400 (8 envs x 10 steps an update): at 400 the best (31.8) is
+    # 1.8 points above the best at 160 (30), so the run stops there and its final validation is the one at 400
+    monkeypatch.setattr(bookkeeping, "Validator", _Scripted)
+    _Scripted.script, _Scripted.calls = [0.10, 0.30, 0.31, 0.315, 0.318, 0.9], 0
+    cfg = train_config("quick", [f"data={test_dataset}", *TINY, *RULED, "total_steps=8000"])
+    summary = train(cfg, tmp_path / "full")
+    assert summary["steps"] == 400 and summary["stop"]["reason"] == "plateau"
+    assert _Scripted.calls == 5  # no second validation at the stop
+    assert [s for s, _ in summary["stop"]["val_curve"]] == [80, 160, 240, 320, 400]
+    written = json.loads((tmp_path / "full" / "metrics" / "summary.json").read_text())
+    assert written["stop"]["step"] == 400 and written["best_val"]["step"] == 400
+
+    # the same run cut at 320 by its cap, then resumed with the cap raised: the curve comes back from the
+    # checkpoint, so it stops at 400 too
+    _Scripted.calls = 0
+    cut = train(train_config("quick", [f"data={test_dataset}", *TINY, *RULED, "total_steps=320"]), tmp_path / "cut")
+    assert cut["steps"] == 320 and cut["stop"]["reason"] == "total_steps"
+    resumed = train(cfg, tmp_path / "cut", resume=True, changed={"total_steps": 8000})
+    assert resumed["steps"] == 400 and resumed["stop"]["reason"] == "plateau"
+    assert resumed["stop"]["val_curve"] == summary["stop"]["val_curve"]
