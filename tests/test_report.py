@@ -97,6 +97,13 @@ def test_the_report_pipeline_end_to_end(tiny) -> None:
     seconds = sum(json.loads((out / "runs" / e / "seed0" / "metrics" / "summary.json").read_text())["seconds"]
                   for e in ("mt", "mt_zs_18_4"))
     assert report["info"]["train_minutes"] == pytest.approx(seconds / 60) and seconds > 0
+    # where each run stopped and why: these runs have no plateau rule, so each trained to its cap
+    runs = {r["experiment"]: r for r in report["runs"]}
+    assert set(runs) == {"mt", "mt_zs_18_4"}
+    for exp, r in runs.items():
+        summary = json.loads((out / "runs" / exp / "seed0" / "metrics" / "summary.json").read_text())
+        assert r["steps"] == summary["steps"] and r["reason"] == "total_steps"
+    assert "## The runs: where each stopped and why" in (out / "report.md").read_text()
 
 
 def test_figure_6_from_the_recorded_episode(tiny) -> None:

@@ -113,6 +113,36 @@ def train_minutes(budget: Budget, out: Path) -> float:
     return total / 60.0
 
 
+def run_records(budget: Budget, out: Path) -> list[dict[str, Any]]:
+    """Every finished run's length and why it stopped (the plateau rule or its cap), its best validation and its
+    training time, from ``metrics/summary.json``."""
+    rows = []
+    for name in budget.experiments:
+        if not load_experiment(name).trains:
+            continue
+        for seed in budget.seeds_of(name):
+            path = run_dir(out, Job(name, seed)) / "metrics" / "summary.json"
+            try:
+                s = json.loads(path.read_text())
+            except (OSError, ValueError):
+                continue
+            stop, best = s.get("stop") or {}, s.get("best_val") or {}
+            rows.append({"experiment": name, "seed": seed, "steps": s.get("steps"), "reason": stop.get("reason"),
+                         "best_step": best.get("step"), "best_val_sr": None if "success" not in best
+                         else round(100 * best["success"], 1), "minutes": round(s.get("seconds", 0.0) / 60, 1),
+                         "val_curve": stop.get("val_curve")})
+    return rows
+
+
+def runs_markdown(rows: list[dict[str, Any]]) -> str:
+    lines = ["| run | stopped at | why | best val SR (step) | training min |", "|---|---|---|---|---|"]
+    for r in rows:
+        best = "-" if r["best_val_sr"] is None else f"{r['best_val_sr']:.1f} ({r['best_step']:,})"
+        why = r["reason"] or "not recorded (a run from before the plateau rule)"
+        lines.append(f"| {r['experiment']} seed {r['seed']} | {r['steps']:,} | {why} | {best} | {r['minutes']:.1f} |")
+    return "\n".join(lines)
+
+
 def curve_levels(budget: Budget, evals: dict[str, list[dict[str, Any]]]) -> dict[str, dict[str, float]]:
     """The evaluated SR and SPL of each experiment that does not train (Random), mean over its seeds, when it
     was evaluated on val: the level the validation curves are read against (a test figure would mix splits)."""
@@ -209,6 +239,8 @@ def render(budget: Budget, out: Path, tables: list[Table], figures_written: list
         for name, level in info.get("curve_levels", {}).items():
             lines.append(f"- {name}, evaluated on val: SR {100 * level['success']:.1f}, SPL {100 * level['spl']:.1f}")
         lines.append("")
+    if info.get("runs"):
+        lines += ["## The runs: where each stopped and why", "", runs_markdown(info["runs"]), ""]
     if info.get("phases"):
         lines += ["## Which thinking leads in which phase (recorded episodes)", "", "```", info["phases"], "```", ""]
     return "\n".join(lines)
@@ -260,7 +292,7 @@ def write_report(run: BudgetRun, t0: float | None = None) -> ReportResult:
             "platform": platform_record(), "claims": claims,
             "fingerprints": run.fingerprints, "phases": phases, "embeddings": run.embeddings,
             "left_out": run.left_out, "curves": curves, "curve_levels": levels,
-            "train_minutes": train_minutes(budget, out)}
+            "train_minutes": train_minutes(budget, out), "runs": run_records(budget, out)}
     text = render(budget, out, tables, figs, missing, failures, info)
     stem = "report" if complete else "report.partial"
     if complete:  # a complete report supersedes an earlier partial one
@@ -271,8 +303,8 @@ def write_report(run: BudgetRun, t0: float | None = None) -> ReportResult:
     payload = {"preset": budget.name, "complete": complete, "missing": missing, "failures": failures,
                "budget": {**asdict(budget), "source": Path(budget.source).name,
                           "datasets": {k: asdict(v) for k, v in budget.datasets.items()}},
-               "info": {k: v for k, v in info.items() if k not in ("claims", "curves", "curve_levels")},
-               "claims": claims, "curves": curves, "curve_levels": levels, "jobs": run.done,
+               "info": {k: v for k, v in info.items() if k not in ("claims", "curves", "curve_levels", "runs")},
+               "claims": claims, "runs": info["runs"], "curves": curves, "curve_levels": levels, "jobs": run.done,
                "tables": [_jsonable_table(t) for t in tables]}
     atomic_write_text(out / f"{stem}.json", json.dumps(payload, indent=1, default=str) + "\n")
     return ReportResult(out, complete, md, failures, missing, time.perf_counter() - t0, run.done)

@@ -1,8 +1,9 @@
 """The paper's claims, each checked on a report's evaluations with a 95 % interval and a verdict.
 
 A claim is an ordering of two experiments on one metric ("MT > DOA in SR on iTHOR"). It is judged on the
-two-level bootstrap of the difference of their means (:func:`mtnav.report.intervals.difference`: seeds and, within
-each seed, episodes resampled): **reproduced** when the whole interval lies on the claimed side of 0, **not
+bootstrap of the difference of their means (:func:`mtnav.report.intervals.difference`: seeds and the test scenes
+within each room type resampled, one scene draw for both sides; each row also keeps
+the two-level interval without scenes, so the report can say what the scene level changed): **reproduced** when the whole interval lies on the claimed side of 0, **not
 reproduced** when it lies wholly on the other side (or at 0), **inconclusive** otherwise — too few seeds or
 episodes to tell. A chain such as Random < Baseline < DOA < MT is checked link by link.
 
@@ -20,7 +21,7 @@ from typing import Any
 from mtnav.contracts import PAPER_METRICS, columns, unseen_classes
 from mtnav.report import paper
 from mtnav.report.intervals import difference, verdict
-from mtnav.report.tables import episode_values
+from mtnav.report.tables import counted_episodes
 
 NAMES = {"random": "Random", "baseline": "Baseline", "doa": "DOA", "mt": "MT", "it_st": "IT+ST",
          "it_st_nt": "IT+ST+NT", "it_st_nt_et": "IT+ST+NT+ET", "no_mtc": "MT without MTC",
@@ -92,36 +93,70 @@ def paper_claims() -> list[Claim]:
     return claims
 
 
-def _per_seed(evals: Sequence[Mapping[str, Any]], metric: str, unseen: str | None) -> list[list[float]]:
+@dataclass
+class Sample:
+    """One experiment's evaluated episodes for a claim: per seed, the values (percent) and the scenes."""
+
+    values: list[list[float]]
+    scenes: list[list[str]]
+    rooms: dict[str, str]  # scene -> room type: the strata scenes are drawn within
+
+    def __bool__(self) -> bool:
+        return bool(self.values)
+
+
+def _per_seed(evals: Sequence[Mapping[str, Any]], metric: str, unseen: str | None) -> Sample:
     """Each seed's per-episode values of ``metric`` (percent), only unseen-class goals when ``unseen`` is set."""
     keep = set(unseen_classes(unseen)) if unseen else None
-    out = []
+    sample = Sample([], [], {})
     for ev in evals:
         episodes = [e for e in ev.get("episodes", []) if keep is None or e.get("target") in keep]
-        values = episode_values(episodes, metric)
-        if values:
-            out.append(values)
-    return out
+        counted = counted_episodes(episodes, metric)
+        if counted:
+            sample.values.append([v for _, v in counted])
+            sample.scenes.append([str(e.get("scene")) for e, _ in counted])
+            sample.rooms.update({str(e.get("scene")): str(e.get("room_type", "")) for e, _ in counted})
+    return sample
+
+
+def _has_scenes(*samples: Sample) -> bool:
+    """Scenes are a level only when every episode names one and there are several scenes to draw."""
+    names = {s for x in samples for w in x.scenes for s in w}
+    return "None" not in names and len(names) > 1
 
 
 def check_claims(evals: Mapping[str, Sequence[Mapping[str, Any]]], claims: Sequence[Claim] | None = None,
-                 replicates: int = 2000) -> list[dict[str, Any]]:
-    """Each claim checked on ``evals`` (experiment -> its evaluations, one per seed), as the report's JSON rows."""
+                 replicates: int = 2000, scenes: bool = True) -> list[dict[str, Any]]:
+    """Each claim checked on ``evals`` (experiment -> its evaluations, one per seed), as the report's JSON rows.
+
+    ``scenes``: the interval also resamples the test scenes (within room types), drawn once for both sides;
+    False gives the two-level interval over seeds and episodes alone."""
     rows = []
     for c in claims if claims is not None else paper_claims():
         a, b = _per_seed(evals.get(c.better, []), c.metric, c.unseen), _per_seed(evals.get(c.worse, []), c.metric, c.unseen)
         row: dict[str, Any] = {
             "claim": c.text(), "group": c.group, "metric": c.metric, "better": c.better, "worse": c.worse,
             "paper": None if c.paper_better is None or c.paper_worse is None else [c.paper_better, c.paper_worse],
-            "reproduced": None, "verdict": "missing", "ours": None, "interval": None, "seeds": [len(a), len(b)]}
+            "reproduced": None, "verdict": "missing", "ours": None, "interval": None,
+            "seeds": [len(a.values), len(b.values)], "scene_level": bool(scenes and _has_scenes(a, b))}
         if evals.get(c.better) and evals.get(c.worse) and not (a and b):
             row["verdict"] = "no episodes"  # both ran, but no evaluated episode counts (e.g. no unseen-class goal)
         if a and b:
             # the claimed direction as a positive difference: better - worse, or worse - better for REP/CP
-            d = difference(b, a, replicates) if c.lower_is_better else difference(a, b, replicates)
-            mean_a = sum(sum(s) / len(s) for s in a) / len(a)
-            mean_b = sum(sum(s) / len(s) for s in b) / len(b)
+            first, second = (b, a) if c.lower_is_better else (a, b)
+            if scenes and _has_scenes(a, b):
+                d = difference(first.values, second.values, replicates, scenes_a=first.scenes,
+                               scenes_b=second.scenes, stratum={**first.rooms, **second.rooms})
+            else:
+                d = difference(first.values, second.values, replicates)
+            mean_a = sum(sum(s) / len(s) for s in a.values) / len(a.values)
+            mean_b = sum(sum(s) / len(s) for s in b.values) / len(b.values)
             held = verdict(d)
+            if row["scene_level"]:  # the two-level interval beside it: what resampling scenes changed
+                d2 = difference(first.values, second.values, replicates)
+                row["interval_without_scenes"] = [round(d2.low, 2), round(d2.high, 2)]
+                row["verdict_without_scenes"] = {True: "reproduced", False: "not reproduced",
+                                                 None: "inconclusive"}[verdict(d2)]
             row.update(ours=[round(mean_a, 2), round(mean_b, 2)], difference=round(d.mean, 2),
                        interval=[round(d.low, 2), round(d.high, 2)], reproduced=held,
                        verdict={True: "reproduced", False: "not reproduced", None: "inconclusive"}[held])
@@ -140,7 +175,19 @@ def claims_markdown(rows: Sequence[Mapping[str, Any]]) -> str:
         lines.append(f"| {r['claim']} | {r['group']} | {ours}{seeds} | {diff} | {pap} | **{r['verdict']}** |")
     counts = {v: sum(r["verdict"] == v for r in rows)
               for v in ("reproduced", "not reproduced", "inconclusive", "no episodes", "missing")}
+    scened = [r for r in rows if r.get("scene_level")]
+    how = ("the bootstrap over seeds and test scenes (scenes drawn within room types, one draw for both sides, "
+           "each with its episodes as evaluated)"
+           if scened else "the two-level bootstrap over seeds and episodes")
     lines += ["", "Verdicts: " + ", ".join(f"{n} {v}" for v, n in counts.items() if n) + ". The difference is the "
               "claimed direction (higher minus lower, or for REP and CP lower minus higher), in points; its interval "
-              "is the two-level bootstrap over seeds and episodes."]
+              f"is {how}."]
+    if scened:
+        changed = [r["claim"] for r in scened if r["verdict_without_scenes"] != r["verdict"]]
+        widen = [(r["interval"][1] - r["interval"][0]) / max(r["interval_without_scenes"][1]
+                                                             - r["interval_without_scenes"][0], 1e-9) for r in scened]
+        lines.append(f"Resampling scenes widens the {len(scened)} intervals it applies to by {min(widen):.2f}-"
+                     f"{max(widen):.2f}x (median {sorted(widen)[len(widen) // 2]:.2f}x) against seeds and episodes "
+                     f"alone, and changes {len(changed)} verdict(s)" + (": " + "; ".join(changed) if changed else "")
+                     + ".")
     return "\n".join(lines)

@@ -64,6 +64,11 @@ EpisodePick = Callable[[dict[str, Any]], list[dict[str, Any]]]  # results -> the
 def episode_values(episodes: Sequence[dict[str, Any]], key: str) -> list[float]:
     """The per-episode values whose mean is the summary's ``key`` (the L>=5 subset for ``GreaterThan/5/...``), in
     display units; episodes where the metric is undefined (NSNPL without a sighting) are left out, as the mean does."""
+    return [v for _, v in counted_episodes(episodes, key)]
+
+
+def counted_episodes(episodes: Sequence[dict[str, Any]], key: str) -> list[tuple[dict[str, Any], float]]:
+    """The episodes that count for ``key``, each with its value (see :func:`episode_values`)."""
     base, long = key.removeprefix(L5), key.startswith(L5)
     out = []
     for e in episodes:
@@ -71,7 +76,7 @@ def episode_values(episodes: Sequence[dict[str, Any]], key: str) -> list[float]:
             continue
         v = display(base, e.get(base))
         if v is not None:
-            out.append(v)
+            out.append((e, v))
     return out
 
 

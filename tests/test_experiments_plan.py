@@ -1,0 +1,85 @@
+"""The compute plan of a report: hand-counted steps and hours for a budget with a finished and a partial run."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import pytest
+
+from mtnav.experiments.plan import plan, plan_text
+from mtnav.experiments.runner import Job, run_dir
+from mtnav.experiments.spec import ExperimentError, load_budget
+
+BUDGET = """
+description: plan test
+seeds: [0, 1, 2]
+seed_counts: {baseline: 2}
+jobs: 2
+datasets:
+  ithor: {path: data/ithor, split: test, episodes: 10}
+train:
+  preset: quick
+  options: {total_steps: 4000000, min_steps: 1500000, plateau_window: 1000000, val_interval: 250000}
+experiment_options:
+  baseline: {total_steps: 3000000}
+experiments: [random, baseline, mt]
+plan:
+  steps: {default: 2000000, baseline: 1500000}
+  rates: {default: 1000, baseline: 2500}
+"""
+
+
+def _budget(tmp_path: Path, text: str = BUDGET):
+    path = tmp_path / "plan.yaml"
+    path.write_text(text)
+    return load_budget(str(path))
+
+
+def _fake_run(folder: Path, steps: int | None = None, seconds: float = 0.0, checkpoint: int | None = None) -> None:
+    (folder / "checkpoints").mkdir(parents=True)
+    (folder / "config.yaml").write_text("{}\n")
+    if steps is not None:  # finished: a summary and a best checkpoint
+        (folder / "metrics").mkdir()
+        (folder / "metrics" / "summary.json").write_text(json.dumps({"steps": steps, "seconds": seconds}))
+        (folder / "checkpoints" / "best.pt").write_bytes(b"")
+    if checkpoint is not None:
+        (folder / "checkpoints" / f"ckpt-{checkpoint:012d}.pt").write_bytes(b"")
+
+
+def test_the_plan_counts_what_is_left_at_the_measured_rate(tmp_path):
+    budget, out = _budget(tmp_path), tmp_path / "out"
+    _fake_run(run_dir(out, Job("mt", 0)), steps=1_750_000, seconds=875.0)  # finished: 2,000 steps/s measured
+    _fake_run(run_dir(out, Job("mt", 1)), checkpoint=500_000)  # partial: 1.5M of the expected 2M left
+    rows = {(r.job.experiment, r.job.seed): r for r in plan(budget, out)}
+    assert set(rows) == {("random", 0), ("random", 1), ("random", 2), ("baseline", 0), ("baseline", 1),
+                         ("mt", 0), ("mt", 1), ("mt", 2)}
+    assert rows["mt", 0].state == "done" and rows["mt", 0].seconds == 0
+    assert rows["mt", 1].state == "partial" and rows["mt", 1].rate == 2000.0 and rows["mt", 1].rate_source == "measured"
+    assert rows["mt", 1].seconds == pytest.approx(1_500_000 / 2000)
+    assert rows["mt", 2].worst_seconds == pytest.approx(4_000_000 / 2000)
+    assert rows["baseline", 0].rate == 2500 and rows["baseline", 0].max_steps == 3_000_000
+    assert rows["baseline", 0].seconds == pytest.approx(1_500_000 / 2500)
+    text = plan_text(budget, list(rows.values()), jobs=2)
+    # left: mt 1.5M + 2M, baseline 2 x 1.5M = 6.5M steps; (750 + 1000 + 2 x 600) s / 2 jobs = 0.41 h
+    assert "8 runs, 1 done, 1 partial, 3 to train" in text
+    assert "expected: 6.5M env steps, about 0.4 h" in text
+    # worst: mt 3.5M + 4M at 2,000/s, baseline 2 x 3M at 2,500/s: (1750 + 2000 + 2400) s / 2 = 0.85 h
+    assert "worst case (every run to its maximum): 13.5M steps, 0.9 h" in text
+
+
+def test_a_bad_plan_is_refused_by_key(tmp_path):
+    with pytest.raises(ExperimentError, match="plan.rates"):
+        _budget(tmp_path, BUDGET.replace("baseline: 2500", "baseline: -1"))
+    with pytest.raises(ExperimentError, match="'plan.steps' names 'doa'"):
+        _budget(tmp_path, BUDGET.replace("baseline: 1500000}", "doa: 1500000}"))
+    with pytest.raises(ExperimentError, match="unknown key.*under 'plan'"):
+        _budget(tmp_path, BUDGET.replace("  rates:", "  speed:"))
+
+
+def test_the_shipped_plateau_budget_plans_the_issue_s_43_runs():
+    budget = load_budget("plateau")
+    rows = plan(budget, Path("/nonexistent"))
+    trained = [r for r in rows if r.state != "eval-only"]
+    assert len(trained) == 43 and all(r.state == "missing" for r in trained)
+    assert {r.max_steps for r in trained if r.job.experiment != "mt_paper"} == {4_000_000}
