@@ -163,7 +163,7 @@ def test_a_build_holds_an_exclusive_lock_on_its_folder(tmp_path, monkeypatch):
 
     root = tmp_path / "d"
     held = []
-    real = build._prepare_root
+    real = build.prepare_root
 
     def probe(r, *args):
         fd = os.open(r, os.O_RDONLY)
@@ -176,7 +176,7 @@ def test_a_build_holds_an_exclusive_lock_on_its_folder(tmp_path, monkeypatch):
             os.close(fd)
         return real(r, *args)
 
-    monkeypatch.setattr(build, "_prepare_root", probe)
+    monkeypatch.setattr(build, "prepare_root", probe)
     build_dataset(root, BuildOptions(scenes=["FloorPlan402"], episodes_per_scene=0, workers=1))
     assert held == [True]
     order = []
@@ -225,7 +225,7 @@ def test_bad_build_options_are_one_line_errors(tmp_path):
 def test_episode_lists_are_shuffled_so_any_prefix_spans_the_scenes():
     """The field's lists mix their scenes (the first 250 of kitchen_val_22 hold all five); evaluation and validation
     read prefixes, so ours must too: 5 scenes x 200 episodes, the first 25 and the first 250 cover every scene."""
-    from mtnav.offline.build import shuffled_episodes
+    from mtnav.offline.build_folder import shuffled_episodes
 
     eps = [(f"FloorPlan{21 + 2 * k}", i) for k in range(5) for i in range(200)]
     out = shuffled_episodes(eps, 0, "val", "kitchen")

@@ -14,7 +14,7 @@ from mtnav.errors import (
     OptionError, UnknownNameError,
 )
 from mtnav.experiments.spec import ExperimentError
-from mtnav.models.config import ConfigError
+from mtnav.config.model import ConfigError
 from mtnav.offline.errors import DatasetError
 from mtnav.train.config import TrainConfigError
 

@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from mtnav.env.bench import TARGETS, bench_env
+from mtnav.bench.env import TARGETS, bench_env
 from mtnav.testing.toy import write_toy_dataset
 
 

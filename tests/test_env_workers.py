@@ -169,7 +169,7 @@ def test_without_copies_the_observations_are_the_shared_buffers(test_dataset):
 
 def test_the_train_bench_runs_with_env_workers(test_dataset):
     """`mtnav bench train ... env_workers=K` (what benchmarks/gpu_check.sh runs on a GPU) measures a rate."""
-    from mtnav.train.bench import bench_batched
+    from mtnav.bench.train import bench_batched
 
     out = bench_batched(str(test_dataset), 0.5, [*TINY, "num_envs=4", "env_workers=2", "compile=off"], "quick")
     assert out["batched_steps_per_s"] > 0 and out["num_envs"] == 4 and out["scenes_loaded"] > 0

@@ -6,7 +6,7 @@ import gymnasium
 import numpy as np
 import pytest
 
-import mtnav.env  # noqa: F401  (registers mtnav/ObjectNav-v0)
+import mtnav.gym  # noqa: F401  (registers mtnav/ObjectNav-v0)
 from mtnav.env.task import ObjectNavEnv
 from mtnav.env.vector import VectorObjectNavEnv
 
@@ -35,7 +35,7 @@ def test_make_vec(test_dataset):
 
 
 def test_module_prefix_imports_and_bad_split_is_named(test_dataset):
-    env = gymnasium.make("mtnav.env:mtnav/ObjectNav-v0", data=test_dataset)
+    env = gymnasium.make("mtnav.gym:mtnav/ObjectNav-v0", data=test_dataset)
     assert isinstance(env.unwrapped, ObjectNavEnv)
     with pytest.raises(ValueError, match="split must be one of"):
         gymnasium.make("mtnav/ObjectNav-v0", data=test_dataset, split="holdout")

@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 from gymnasium.utils.env_checker import check_env
 
-import mtnav.env  # noqa: F401  (registers mtnav/ObjectNav-v0)
+import mtnav.gym  # noqa: F401  (registers mtnav/ObjectNav-v0)
 from mtnav.constants import MOVE_AHEAD, ROTATE_LEFT
 
 

@@ -9,7 +9,7 @@ from mtnav.constants import DONE
 from mtnav.models import preset_config, preset_names
 from mtnav.models.policy import ThinkingPolicy, build_policy
 from mtnav.models.baselines import RandomPolicy
-from mtnav.models.config import ConfigError
+from mtnav.config.model import ConfigError
 from mtnav.models.observation import dummy_observation
 from mtnav.models.summary import model_parts
 

@@ -7,7 +7,7 @@ import json
 import pytest
 
 from mtnav.cli.main import main
-from mtnav.models.bench import bench_model
+from mtnav.bench.model import bench_model
 from mtnav.models.summary import model_summary
 
 

@@ -10,7 +10,7 @@ import torch
 from mtnav.constants import CLASS_INDEX, ROOM_TYPES, TARGET_CLASSES
 from mtnav.models import preset_config
 from mtnav.models.policy import build_policy
-from mtnav.models.config import ConfigError
+from mtnav.config.model import ConfigError
 from mtnav.models.embeddings import (
     MissingEmbeddingError,
     class_embedding_matrix,

@@ -10,7 +10,7 @@ from mtnav.models import preset_config
 from mtnav.models.policy import build_policy
 from mtnav.models.observation import dummy_observation
 from mtnav.contracts import option_owner, thinking_spec
-from mtnav.models.config import ConfigError
+from mtnav.config.model import ConfigError
 from mtnav.thinking import (
     PAPER_THINKINGS,
     InputSpec,

@@ -12,7 +12,7 @@ from types import SimpleNamespace
 
 import mtnav.train.compiled as compiled
 from mtnav.train.batched import BatchedTrainer
-from mtnav.train.bench import _steady, bench_procs
+from mtnav.bench.train import _steady, bench_procs
 from mtnav.train.config import train_config
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -94,7 +94,7 @@ def test_the_bench_warms_up_until_compiling_is_over_and_leaves_a_later_compile_o
 RANK = textwrap.dedent("""
     import datetime, sys, time, types
     import torch.distributed as dist
-    import mtnav.train.bench as bench
+    import mtnav.bench.train as bench
     from mtnav.train.batched import BatchedTrainer
     from mtnav.train.config import train_config
 

@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 from mtnav.models.presets import preset_config
-from mtnav.train.bench import step_flops
+from mtnav.bench.train import step_flops
 
 
 def test_flop_count_of_the_small_baseline_matches_the_hand_count():

@@ -6,7 +6,8 @@ import numpy as np
 import pytest
 
 from mtnav.world.grid_cells import components_4, is_connected_4, snap_cells
-from mtnav.world.reachability import compare_cells, reconstruct_reachable, reconstruction_report
+from mtnav.world.grid_report import reconstruction_report
+from mtnav.world.reachability import compare_cells, reconstruct_reachable
 from mtnav.world.reachable_file import load_reachable_json
 from mtnav.world.scene import Scene, SceneObject
 from mtnav.world.thor import load_thor_scene

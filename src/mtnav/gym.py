@@ -1,6 +1,6 @@
 """Gymnasium registration: ``gymnasium.make("mtnav/ObjectNav-v0", data=..., split=...)`` and ``make_vec``.
 
-Importing :mod:`mtnav.env` registers the id (``gymnasium.make("mtnav.env:mtnav/ObjectNav-v0", ...)`` imports it
+Importing this module registers the id (``gymnasium.make("mtnav.gym:mtnav/ObjectNav-v0", ...)`` imports it
 for you). ``split="train"`` draws training episodes from the dataset's training scenes; ``"val"`` / ``"test"``
 runs the dataset's episode lists in order (evaluation mode: 100 steps, 200 in living rooms), skipping, and
 counting in ``env.unwrapped.episode_account``, the entries that cannot be run faithfully. ``task`` is a
@@ -68,3 +68,6 @@ def register() -> None:
     if ENV_ID not in gymnasium.registry:
         gymnasium.register(id=ENV_ID, entry_point="mtnav.gym:make_env", vector_entry_point="mtnav.gym:make_vec_env",
                            disable_env_checker=True)  # check_env passes; the passive checker would copy every obs
+
+
+register()

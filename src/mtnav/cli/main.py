@@ -29,7 +29,7 @@ COMMAND_MODULES: tuple[str, ...] = (
     "mtnav.cli.data",
     "mtnav.evaluation.cli",
     "mtnav.models.cli",
-    "mtnav.cli.bench",
+    "mtnav.bench.cli",
     "mtnav.cli.quickstart",
     "mtnav.train.cli",
     "mtnav.viz.cli",

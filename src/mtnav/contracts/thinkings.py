@@ -14,7 +14,8 @@ from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
 from typing import Any
 
-REWARD_TERMS: tuple[str, ...] = ("search", "navigation", "exploration", "obstacle")  # the env's R_MA terms
+from mtnav.contracts.plugins import REWARD_TERMS, load_plugins, reward_term
+
 EGOCENTRIC_FRAMES: tuple[str, ...] = ("heading", "translation")  # how a memory is re-centred (thinking/geometry)
 TAMSA_NORMS: tuple[str, ...] = ("softmax", "none")
 
@@ -86,7 +87,11 @@ def register_spec(spec: ThinkingSpec) -> ThinkingSpec:
     if not isinstance(spec.name, str) or not spec.name.isidentifier():
         raise ValueError(f"a thinking needs a `name` that is an identifier, got {spec.name!r}")
     if spec.reward_term is not None and spec.reward_term not in REWARD_TERMS:
-        raise ValueError(f"thinking {spec.name!r}: reward_term {spec.reward_term!r} is not one of {REWARD_TERMS}")
+        try:
+            reward_term(spec.reward_term)
+        except ValueError:
+            raise ValueError(f"thinking {spec.name!r}: reward_term {spec.reward_term!r} is not one of {REWARD_TERMS} "
+                             "nor a registered plug-in term (mtnav.contracts.plugins.register_reward_term)") from None
     known = _SPECS.get(spec.name)
     if known is not None:
         if known != spec:
@@ -103,25 +108,37 @@ def register_spec(spec: ThinkingSpec) -> ThinkingSpec:
 
 def thinking_spec(name: str) -> ThinkingSpec:
     """The registered spec called ``name``; an unknown name is an error that lists the known ones."""
+    if name not in _SPECS:
+        _load_plugins()  # a thinking of another package, announced in the mtnav.thinkings entry points
     try:
         return _SPECS[name]
     except KeyError:
-        raise ValueError(f"unknown thinking {name!r}; known thinkings: {', '.join(sorted(_SPECS))}") from None
+        raise ValueError(f"unknown thinking {name!r}; known thinkings: {', '.join(sorted(_SPECS))} (a thinking of "
+                         "another package is found through its `mtnav.thinkings` entry point)") from None
 
 
 def thinking_specs() -> tuple[ThinkingSpec, ...]:
-    """Every registered spec, in registration order (the five of the paper first)."""
+    """Every registered spec, in registration order (the five of the paper first, then plug-ins)."""
+    _load_plugins()
     return tuple(_SPECS.values())
 
 
 def thinking_options() -> dict[str, Option]:
     """Every thinking's options by name, in registration order."""
+    _load_plugins()
     return {opt.name: opt for spec in _SPECS.values() for opt in spec.options}
 
 
 def option_owner(name: str) -> str | None:
     """The thinking that declares option ``name`` (None: no thinking does)."""
+    if name not in _OWNER:
+        _load_plugins()
     return _OWNER.get(name)
+
+
+def _load_plugins() -> None:
+    """Thinkings of other packages register themselves on import (``mtnav.thinkings`` entry points; once)."""
+    load_plugins()
 
 
 # ------------------------------------------------------------------------------------------- the paper's five
@@ -173,6 +190,6 @@ PAPER_THINKINGS: tuple[str, ...] = tuple(s.name for s in (INTUITION, SEARCH, NAV
 
 __all__ = [
     "EGOCENTRIC_FRAMES", "EXPLORATION", "INTUITION", "NAVIGATION", "OBSTACLE", "Option", "OptionCheck",
-    "PAPER_THINKINGS", "REWARD_TERMS", "SEARCH", "TAMSA_NORMS", "ThinkingSpec", "option_owner", "register_spec",
+    "PAPER_THINKINGS", "SEARCH", "TAMSA_NORMS", "ThinkingSpec", "option_owner", "register_spec",
     "thinking_options", "thinking_spec", "thinking_specs",
 ]

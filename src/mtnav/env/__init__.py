@@ -9,7 +9,7 @@ Public API::
     EpisodeRecord, episode_metrics          # per-episode SR, SPL, SSR, NSNPL, REP, CP (metrics.py)
     aggregate, summarize                    # ALL / L>=5 and per target, scene, room type (aggregate.py)
 
-Importing this package registers ``mtnav/ObjectNav-v0`` with Gymnasium (:mod:`mtnav.gym`).
+The Gymnasium id ``mtnav/ObjectNav-v0`` is registered by importing :mod:`mtnav.gym` (a layer above: it evaluates).
 """
 
 from mtnav.env.aggregate import aggregate, summarize
@@ -21,9 +21,6 @@ from mtnav.env.rewards import RewardConfig
 from mtnav.env.task import ObjectNavEnv
 from mtnav.env.vector import VectorObjectNavEnv
 
-from mtnav.gym import register as _register_gymnasium
-
-_register_gymnasium()
 
 __all__ = ["ObjectNavEnv", "VectorObjectNavEnv", "TaskConfig", "RewardConfig", "MemoryConfig", "EpisodeSpec",
            "AgentMemory", "EpisodeRecord", "episode_metrics", "aggregate", "summarize"]

@@ -14,6 +14,7 @@ import math
 from collections.abc import Iterable, Sequence
 
 from mtnav.contracts import LONG_THRESHOLD, MEAN_KEYS
+from mtnav.contracts.plugins import episode_metrics as plugin_metrics
 
 BREAKDOWNS: tuple[str, ...] = ("target", "scene", "room_type")
 
@@ -29,7 +30,7 @@ def _undefined(value: float | None) -> bool:
 def group_summary(episodes: Sequence[dict]) -> dict:
     """Means over one group of per-episode metric dicts; NSNPL averages only the episodes that saw the target."""
     out: dict = {"count": len(episodes)}
-    for key in MEAN_KEYS:
+    for key in (*MEAN_KEYS, *(m.name for m in plugin_metrics())):
         out[key] = _mean([float(e[key]) for e in episodes if key in e])
     seen = [float(e["nsnpl"]) for e in episodes if not _undefined(e["nsnpl"])]
     out["nsnpl"] = _mean(seen)

@@ -35,6 +35,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from mtnav.constants import DONE, MOVE_AHEAD, NUM_ACTIONS
+from mtnav.contracts.plugins import episode_metrics as plugin_metrics
 
 NEVER = -1  # first_seen / nav_best_length of an episode that never sees its target
 
@@ -191,6 +192,7 @@ def episode_metrics(rec: EpisodeRecord, collisions: str = "move_ahead") -> dict:
         "rep": (rec.length - distinct) / rec.length,
         "rep_path": repeats / rec.length,
         "cp": hits / rec.length,
+        **{m.name: float(m.compute(rec)) for m in plugin_metrics()},
         "best_length": rec.best_length,
         "first_seen": rec.first_seen,
         "nav_length": rec.length - rec.first_seen if seen else NEVER,

@@ -36,6 +36,7 @@ from dataclasses import asdict, dataclass
 from typing import Any
 
 from mtnav.constants import MOVE_AHEAD
+from mtnav.contracts.plugins import Transition, reward_term
 from mtnav.errors import OptionError
 
 PAPER_META_ABILITY_EPISODES = 200_000  # the paper's C
@@ -57,6 +58,7 @@ class RewardConfig:
     obstacle: float = -0.01
     meta_ability_episodes: int | None = PAPER_META_ABILITY_EPISODES
     search_reward: str = "correct"  # correct: detected and visible | detected: any detection above the threshold
+    extra: tuple[tuple[str, float], ...] = ()  # plug-in R_MA terms paid: (registered name, weight)
 
     def __post_init__(self) -> None:
         if self.search_reward not in SEARCH_REWARDS:
@@ -76,6 +78,9 @@ class RewardConfig:
         unknown = sorted(set(d) - known)
         if unknown:
             raise OptionError(f"unknown reward option(s) {', '.join(unknown)}: choose from {', '.join(sorted(known))}")
+        d = dict(d)
+        if "extra" in d:  # JSON gives lists
+            d["extra"] = tuple((str(n), float(w)) for n, w in d["extra"])
         return cls(**d)
 
     def to_dict(self) -> dict[str, Any]:
@@ -109,4 +114,9 @@ def total_reward(cfg: RewardConfig, meta_active, action, hit, success, revisit, 
     """R_B, plus R_MA where ``meta_active``."""
     r = base_reward(cfg, action, hit, success)
     s, n, e, o = meta_ability_terms(cfg, hit, revisit, detected, visible, located, dist_before, dist_after)
-    return r + meta_active * (s + n + e + o)
+    meta = s + n + e + o
+    if cfg.extra:  # plug-in thinkings' terms (mtnav.contracts.plugins)
+        t = Transition(action, hit, success, revisit, detected, visible, located, dist_before, dist_after)
+        for name, weight in cfg.extra:
+            meta = meta + weight * reward_term(name).pays(t)
+    return r + meta_active * meta

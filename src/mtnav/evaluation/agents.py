@@ -73,12 +73,3 @@ class OracleAgent:
 
 
 BUILTIN_AGENTS = {"random": RandomAgent, "oracle": OracleAgent}
-
-
-def make_agent(spec: str, ctx: AgentContext) -> Agent:
-    """``random``, ``oracle``, or a checkpoint path (see :mod:`mtnav.evaluation.checkpoints`)."""
-    if spec in BUILTIN_AGENTS:
-        return BUILTIN_AGENTS[spec](ctx)
-    from mtnav.evaluation.checkpoints import load_checkpoint_agent  # torch only when a checkpoint is asked for
-
-    return load_checkpoint_agent(spec, ctx)

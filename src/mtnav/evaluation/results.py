@@ -54,11 +54,11 @@ def _cell(value: float | None, key: str) -> str:
 
 def format_table(results: dict) -> str:
     """ALL and L≥5 rows of the summary, then one row per room type, in the paper's columns (percent)."""
-    head = f"{'':<22}{'N':>6}" + "".join(f"{name:>8}" for name, _ in TABLE_COLUMNS) + f"{'len':>8}"
+    head = f"{'':<22}{'N':>6}" + "".join(f"{name:>9}" for name, _ in TABLE_COLUMNS) + f"{'len':>8}"
     lines = [head, "-" * len(head)]
 
     def row(label: str, summary: dict, prefix: str = "") -> str:
-        cells = "".join(f"{_cell(summary.get(prefix + key), key):>8}" for _, key in TABLE_COLUMNS)
+        cells = "".join(f"{_cell(summary.get(prefix + key), key):>9}" for _, key in TABLE_COLUMNS)
         return (f"{label:<22}{summary.get(prefix + 'count', 0):>6}" + cells
                 + f"{_cell(summary.get(prefix + 'ep_length'), 'ep_length'):>8}")
 

@@ -35,7 +35,8 @@ from mtnav.env.scenes import SceneProvider
 from mtnav.env.transition import transition
 from mtnav.env.vector import VectorObjectNavEnv
 from mtnav.errors import MissingFileError, OptionError
-from mtnav.evaluation.agents import AgentContext, make_agent
+from mtnav.evaluation.agent_factory import make_agent
+from mtnav.evaluation.agents import AgentContext
 from mtnav.evaluation.results import RESULTS_FORMAT, RESULTS_VERSION, write_results
 from mtnav.offline.episodes import EPISODE_SPLITS, Episode
 from mtnav.offline.errors import DatasetError

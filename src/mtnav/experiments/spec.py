@@ -18,7 +18,7 @@ from pathlib import Path
 from typing import Any
 
 from mtnav.errors import MtnavError
-from mtnav.models.config import ConfigError
+from mtnav.config.model import ConfigError
 from mtnav.models.presets import preset_config
 
 

@@ -5,7 +5,7 @@ cheaply; the networks live in their modules: ``mtnav.models.policy`` (``Thinking
 ``mtnav.models.checkpoint``, ``mtnav.models.zeroshot``.
 """
 
-from mtnav.models.config import ConfigError, ModelConfig, parse_overrides
+from mtnav.config.model import ConfigError, ModelConfig, parse_overrides
 from mtnav.models.presets import preset_config, preset_names
 
 __all__ = ["ConfigError", "ModelConfig", "parse_overrides", "preset_config", "preset_names"]

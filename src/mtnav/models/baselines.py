@@ -11,7 +11,7 @@ import torch
 from torch import nn
 
 from mtnav.constants import NUM_ACTIONS
-from mtnav.models.config import ModelConfig
+from mtnav.config.model import ModelConfig
 from mtnav.models.recurrent import State
 
 

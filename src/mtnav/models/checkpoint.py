@@ -18,7 +18,7 @@ from torch import nn
 from mtnav.constants import NUM_CLASSES
 from mtnav.errors import CheckpointError, MissingFileError
 from mtnav.fileio import atomic_path, load_refusal
-from mtnav.models.config import ModelConfig
+from mtnav.config.model import ModelConfig
 from mtnav.models.policy import build_policy
 
 FORMAT = "mtnav-model"

@@ -25,7 +25,7 @@ from torch import nn
 
 from mtnav.constants import DONE, NUM_ACTIONS
 from mtnav.contracts import CONFIDENCE_COLUMN, GRID, OBJECTS_SHAPE, TARGET_INDICATOR_COLUMN
-from mtnav.models.config import ConfigError, ModelConfig
+from mtnav.config.model import ConfigError, ModelConfig
 from mtnav.models.recurrent import StackedLSTM, State
 from mtnav.thinking import InputSpec, MultipleThinkingCollaboration, get_thinking
 from mtnav.thinking.cells import CELLS, CellInput

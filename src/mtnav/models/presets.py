@@ -22,7 +22,7 @@ from collections.abc import Callable, Iterable, Mapping
 from typing import Any
 
 from mtnav.contracts import PAPER_THINKINGS
-from mtnav.models.config import ConfigError, ModelConfig, parse_overrides
+from mtnav.config.model import ConfigError, ModelConfig, parse_overrides
 
 # Sizes: field -> value. `paper` equals the ModelConfig defaults, written out so the two presets read side by side.
 SIZES: dict[str, dict[str, Any]] = {

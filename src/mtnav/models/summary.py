@@ -16,7 +16,7 @@ import torch
 from torch import nn
 
 from mtnav.constants import NUM_CLASSES
-from mtnav.models.config import ModelConfig
+from mtnav.config.model import ModelConfig
 from mtnav.models.embeddings import class_embeddings_of
 from mtnav.models.observation import dummy_observation
 from mtnav.models.policy import ThinkingPolicy, build_policy

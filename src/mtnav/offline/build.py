@@ -7,109 +7,34 @@ episode lists are drawn after the scenes, from a per-scene seed, so a resumed bu
 
 from __future__ import annotations
 
-import json
 import os
 import time
 import warnings
-from collections.abc import Iterable
 from concurrent.futures import ProcessPoolExecutor, as_completed
-from dataclasses import dataclass, field
 from multiprocessing import get_context
 from pathlib import Path
 
-import numpy as np
 
-from mtnav.constants import ITHOR_SCENES, ROBOTHOR_TRAIN, ROBOTHOR_VAL, ROOM_TYPES, room_type_of, scenes_for_split
+from mtnav.constants import ROOM_TYPES, room_type_of
 from mtnav.errors import DataError, OptionError
 from mtnav.fileio import exclusive_lock, remove_stale_temps
 from mtnav.offline.compact import CompactFeatures, CompactStore
-from mtnav.offline.episodes import EPISODE_DIR, draw_episodes, write_episodes
 from mtnav.offline.graph import build_state_space
-from mtnav.offline.grid_info import group_reasons, summarize_sources
+from mtnav.offline.grid_info import group_reasons
 from mtnav.offline.layout import class_visibility, object_classes
-from mtnav.offline.manifest import Manifest, read_manifest, write_manifest
 from mtnav.offline.paths import class_distances, optimal_actions
-from mtnav.offline.reader import COMPLETE_MARKER, FEATURE_TABLES_FILE, OfflineDataset
+from mtnav.offline.reader import FEATURE_TABLES_FILE
 from mtnav.offline.scene_data import SceneData
-from mtnav.offline.splits import SPLITS_KEY, split_of
 from mtnav.offline.writer import DenseArrays, dense_from_store, write_scene
 from mtnav.perception.features import FeatureTables, scene_salt
-from mtnav.perception.hashing import stable_seed
-from mtnav.perception.noise import NoiseModel
 from mtnav.perception.perceive import perceive
-from mtnav.perception.visibility import VISIBILITY_RULES
 from mtnav.processes import die_with_parent
-from mtnav.world.grid_sources import GRID_MODES, GridPlan
+from mtnav.world.grid_sources import GridPlan
 from mtnav.world.scene import Scene
 
-SOURCES = ("thor", "procedural", "live")
-SCENE_GROUPS: dict[str, tuple[str, ...]] = {
-    "ithor": ITHOR_SCENES,
-    "robothor": ROBOTHOR_TRAIN + ROBOTHOR_VAL,
-    "all": ITHOR_SCENES + ROBOTHOR_TRAIN + ROBOTHOR_VAL,
-    **{room: tuple(s for s in ITHOR_SCENES if room_type_of(s) == room) for room in ROOM_TYPES},
-    **{split: tuple(scenes_for_split(split)) for split in ("train", "val", "test")},
-}
-
-
-@dataclass
-class BuildOptions:
-    """What to build. ``scenes`` are names or group names (``SCENE_GROUPS``); None = the source's default."""
-
-    source: str = "thor"
-    scenes: list[str] | None = None
-    seed: int = 0
-    reachable: Path | None = None  # thor: {scene: [[x, z], ...]}, used as given (wins over everything)
-    grids: str = "auto"  # thor: auto | real | reconstructed (world.grid_sources)
-    visibility: str = "capsule"  # the success map's range rule: capsule (the simulator's) | sphere (perception.visibility)
-    alfworld: Path | None = None  # thor: the alfworld wheel or an unpacked folder; None = the cache (or download)
-    free_cells: Path | None = None  # thor: {scene: [[x, z], ...]} known free (RoboTHOR walls)
-    download: bool = True  # thor: may fetch the alfworld wheel into the cache
-    dense: bool = False
-    count: int = 8  # procedural: scenes per room type
-    room_types: tuple[str, ...] | None = None  # procedural
-    episodes_per_scene: int = 200
-    workers: int | None = None
-    weights: Path | None = None  # live: ResNet-18 weights
-    detr: Path | None = None  # live: DETR model folder
-    noise: NoiseModel = field(default_factory=NoiseModel)
-
-    def __post_init__(self) -> None:
-        if self.source not in SOURCES:
-            raise OptionError(f"--source: unknown source {self.source!r}; choose one of {', '.join(SOURCES)}")
-        if self.seed < 0:
-            raise OptionError(f"--seed must be >= 0, got {self.seed}")
-        if self.episodes_per_scene < 0:
-            raise OptionError("--episodes-per-scene must be >= 0")
-        if self.count < 1:
-            raise OptionError("--count must be >= 1")
-        if self.grids not in GRID_MODES:
-            raise OptionError(f"--grids: unknown mode {self.grids!r}; choose one of {', '.join(GRID_MODES)}")
-        if self.visibility not in VISIBILITY_RULES:
-            raise OptionError(f"--visibility: unknown rule {self.visibility!r}; choose one of "
-                              f"{', '.join(VISIBILITY_RULES)}")
-        if self.workers is not None and self.workers < 1:
-            raise OptionError(f"--workers must be >= 1, got {self.workers}")
-
-
-@dataclass
-class BuildReport:
-    root: Path
-    built: list[str]
-    skipped: list[str]
-    episodes: dict[str, int]
-    seconds: float
-    states: int = 0
-    grids: dict[str, dict] = field(default_factory=dict)  # scene -> its grid record (manifest's "grids")
-
-    def summary(self) -> str:
-        size = sum(p.stat().st_size for p in self.root.rglob("*") if p.is_file())
-        eps = ", ".join(f"{k} {v}" for k, v in sorted(self.episodes.items())) or "none"
-        grids = summarize_sources(self.grids) if self.grids else ""
-        return (f"{self.root}: built {len(self.built)} scene(s) ({self.states} states), skipped "
-                f"{len(self.skipped)} already complete, in {self.seconds:.1f} s; episodes: {eps}; "
-                f"{size / 2**20:.1f} MB on disk" + (f"\n{grids}" if grids else ""))
-
+from mtnav.offline.build_folder import (is_complete, list_built,
+                                        prepare_root, progress_bar, write_episode_lists)
+from mtnav.offline.build_options import SCENE_GROUPS, BuildOptions, BuildReport
 
 def resolve_scenes(opts: BuildOptions) -> list[str]:
     """The scene names to build, groups expanded, in a stable order, unknown names refused."""
@@ -221,139 +146,6 @@ def plan_for(opts: BuildOptions, names: list[str]) -> GridPlan | None:
     return plan
 
 
-def _scene_record(root: Path, name: str) -> dict | None:
-    """The grid record a complete scene was written with (its ``.complete`` marker), None if it has none."""
-    try:
-        info = json.loads((root / name / COMPLETE_MARKER).read_text())
-    except (OSError, ValueError):
-        return None
-    rec = info.get("grid") if isinstance(info, dict) else None
-    if isinstance(rec, dict) and isinstance(rec.get("source"), str):
-        return rec
-    if isinstance(info, dict) and isinstance(info.get("reachable"), str):  # built before records were kept
-        return {"source": info["reachable"]}
-    return None
-
-
-def _is_complete(root: Path, name: str) -> bool:
-    return (root / name / COMPLETE_MARKER).is_file()
-
-
-def _legacy_policy(old: Manifest) -> dict:
-    """The grid policy of a dataset built before policies were recorded: a reachable file or reconstruction."""
-    reach = old.build.get("reachable")
-    return {"reachable": None if reach in (None, "reconstructed") else reach, "real": None, "free_cells": None}
-
-
-VISIBILITY_KEY = "visibility"
-LEGACY_VISIBILITY = "sphere"  # what a dataset built before the rule was recorded used
-
-
-def _visibility(opts: BuildOptions) -> str | None:
-    """The range rule this build applies: the live source's visibility is the simulator's own (None)."""
-    return None if opts.source == "live" else opts.visibility
-
-
-def dataset_visibility(manifest: Manifest) -> str | None:
-    """The range rule a dataset's success map was built with (the sphere where the manifest predates it)."""
-    if manifest.source == "live":
-        return None
-    return manifest.build.get(VISIBILITY_KEY, LEGACY_VISIBILITY)
-
-
-def _prepare_root(root: Path, opts: BuildOptions, names: list[str], plan: GridPlan | None = None,
-                  todo: list[str] | None = None) -> list[str]:
-    """Create the root, its feature tables and manifest; refuse to mix seeds, sources, noise models or grids.
-    Returns the order the manifest lists its scenes in (those it listed, then ``names``).
-
-    The manifest lists only scenes that are complete (``_list_built`` adds each as it is built), so a build
-    killed at any point never leaves a manifest naming a scene that is not there; scenes an older build listed
-    but never finished are dropped from it. A folder whose grids were decided otherwise is refused when scenes are
-    to be built into it; when every scene is already complete it is left as it is, with a warning (nothing would
-    be mixed)."""
-    root.mkdir(parents=True, exist_ok=True)
-    old = read_manifest(root)
-    noise = opts.noise.to_dict()
-    policy = plan.policy() if plan is not None else None
-    if old is not None:
-        for what, mine, theirs in (("source", opts.source, old.source), ("seed", opts.seed, old.seed),
-                                   ("noise model", noise, old.noise),
-                                   ("visibility rule", _visibility(opts), dataset_visibility(old))):
-            if mine != theirs:
-                raise DataError(f"{root}: this dataset was built with {what} {theirs!r}, not {mine!r}; "
-                                 "build into another --out folder")
-        theirs = old.grid_policy if old.grid_policy is not None else (
-            _legacy_policy(old) if opts.source == "thor" else None)
-        if policy is not None and theirs is not None and policy != theirs and todo == []:
-            warnings.warn(f"{root}: its grids were decided by {json.dumps(theirs)}, not by this build's "
-                          f"{json.dumps(policy)}; every scene is complete, so the dataset is used as it is",
-                          stacklevel=3)
-            return list(old.scenes)
-        if policy is not None and theirs is not None and policy != theirs:
-            raise ValueError(f"{root}: this dataset's grids were decided by {json.dumps(theirs)}, this build's "
-                             f"by {json.dumps(policy)}: one folder never mixes grids; build into another --out "
-                             "folder (or give the same --grids/--alfworld/--reachable/--free-cells)")
-    _warn_leftovers(root, names)
-    tables_path = root / FEATURE_TABLES_FILE
-    if not tables_path.exists():  # before the manifest: a manifest never describes a dataset without its tables
-        FeatureTables.create(opts.seed, opts.noise).save(tables_path)
-    build: dict = {"reachable": str(opts.reachable.name) if opts.reachable else "reconstructed",
-                   "episodes_per_scene": opts.episodes_per_scene}
-    if _visibility(opts) is not None:
-        build[VISIBILITY_KEY] = _visibility(opts)
-    if plan is not None:
-        build["grids"] = {"mode": plan.mode, "real": plan.real.describe() if plan.real else None,
-                          "real_note": plan.real_note}
-    built = {n: r for n, r in old.scenes.items() if _is_complete(root, n)} if old is not None else {}
-    splits = {k: [n for n in v if n in built] for k, v in old.build.get(SPLITS_KEY, {}).items()} if old else {}
-    grids = {n: r for n, r in old.grids.items() if n in built} if old is not None else {}
-    write_manifest(root, Manifest(source=opts.source, seed=opts.seed, scenes=built,
-                                  features="dense" if opts.dense or opts.source == "live" else "compact",
-                                  noise=noise, build={SPLITS_KEY: splits, **build}, grids=grids,
-                                  grid_policy=policy))
-    order = list(old.scenes) if old is not None else []
-    order += [n for n in names if n not in set(order)]
-    _list_built(root, opts, names, order)  # the scenes of this build that an earlier one finished
-    return order
-
-
-def _warn_leftovers(root: Path, names: list[str]) -> None:
-    """Name the scene folders an interrupted build left unfinished that this build will not finish either."""
-    wanted = set(names) | {EPISODE_DIR}
-    left = sorted(p.name for p in root.iterdir() if p.is_dir() and p.name not in wanted
-                  and not (p / COMPLETE_MARKER).is_file() and any(not f.name.startswith(".") for f in p.iterdir()))
-    if left:
-        warnings.warn(f"{root}: {len(left)} scene folder(s) left unfinished by an interrupted build, which the "
-                      f"dataset does not list: {', '.join(left[:5])}{' ...' if len(left) > 5 else ''}; build "
-                      "them with --scenes, or delete them", stacklevel=4)
-
-
-def _list_built(root: Path, opts: BuildOptions, names: Iterable[str], order: list[str]) -> dict[str, dict]:
-    """Add the complete scenes of ``names`` to the manifest (room type, split, grid record), in ``order``, and
-    write it (atomically); return their grid records. Called after each scene, so the manifest lists exactly the
-    scenes that are built whenever the build stops."""
-    manifest = read_manifest(root)
-    assert manifest is not None  # _prepare_root wrote it
-    before = manifest.to_json()
-    splits = manifest.build.setdefault(SPLITS_KEY, {})
-    records: dict[str, dict] = {}
-    for n in names:
-        if not _is_complete(root, n):
-            continue
-        manifest.scenes.setdefault(n, room_type_of(n))
-        if not any(n in v for v in splits.values()):
-            splits.setdefault(split_of(n, opts.source), []).append(n)
-        rec = _scene_record(root, n)
-        if rec is not None:
-            records[n] = manifest.grids[n] = rec
-    rank = {n: i for i, n in enumerate(order)}
-    by_rank = lambda n: rank.get(n, len(rank))  # noqa: E731
-    manifest.scenes = {n: manifest.scenes[n] for n in sorted(manifest.scenes, key=by_rank)}
-    manifest.build[SPLITS_KEY] = {k: sorted(v, key=by_rank) for k, v in splits.items()}
-    if manifest.to_json() != before:
-        write_manifest(root, manifest)
-    return records
-
 
 def build_dataset(root: str | Path, opts: BuildOptions | None = None, progress: bool = False) -> BuildReport:
     """Build (or finish building) a dataset at ``root``; complete scenes are skipped.
@@ -386,17 +178,17 @@ def _remove_temps(root: Path) -> int:
 
 def _build_locked(root: Path, opts: BuildOptions, names: list[str], progress: bool, t0: float) -> BuildReport:
     plan = plan_for(opts, names)
-    todo = [n for n in names if not _is_complete(root, n)]
-    order = _prepare_root(root, opts, names, plan, todo)
+    todo = [n for n in names if not is_complete(root, n)]
+    order = prepare_root(root, opts, names, plan, todo)
     skipped = [n for n in names if n not in todo]
     workers = max(1, min(opts.workers or os.cpu_count() or 1, 8, len(todo) or 1))
     states = 0
-    bar = _progress(len(todo), progress, "scenes")
+    bar = progress_bar(len(todo), progress, "scenes")
     if workers == 1:
         _worker_init(str(root), opts, plan)
         for name in todo:
             states += _worker_build(name)[1]
-            _list_built(root, opts, [name], order)
+            list_built(root, opts, [name], order)
             bar.update(1)
     else:
         ctx = get_context("forkserver")
@@ -410,59 +202,14 @@ def _build_locked(root: Path, opts: BuildOptions, names: list[str], progress: bo
                     for f in futures:
                         f.cancel()
                     raise type(e)(f"scene {futures[fut]}: {e}") from e
-                _list_built(root, opts, [futures[fut]], order)
+                list_built(root, opts, [futures[fut]], order)
                 bar.update(1)
     bar.close()
-    records = _list_built(root, opts, names, order)
+    records = list_built(root, opts, names, order)
     episodes = write_episode_lists(root, names, opts)
     return BuildReport(root, todo, skipped, episodes, time.perf_counter() - t0, states, grids=records)
 
 
-def write_episode_lists(root: Path, names: Iterable[str], opts: BuildOptions) -> dict[str, int]:
-    """Draw the val and test episode lists (pickle and JSON) for every room type with scenes in those splits.
-
-    Each scene's episodes come from its own seed, so the lists do not depend on which scenes were built when. Each
-    room type's list is then shuffled (seeded), as the field's lists are: evaluation and validation read the
-    *first* N episodes of a list, and a list ordered by scene would make the first 250 cover one or two of its five
-    scenes.
-    """
-    if opts.episodes_per_scene == 0:
-        return {}
-    ds = OfflineDataset(root)
-    counts: dict[str, int] = {}
-    for split in ("val", "test"):
-        by_room: dict[str, list] = {}
-        for name in ds.split_scenes(split):
-            data = ds.open_scene(name, with_features=False)
-            rng = np.random.default_rng(stable_seed("episodes", opts.seed, name))
-            by_room.setdefault(ds.room_type(name), []).extend(draw_episodes(data, opts.episodes_per_scene, rng))
-        for room, eps in by_room.items():
-            eps = shuffled_episodes(eps, opts.seed, split, room)
-            write_episodes(root, room, split, eps)
-            counts[f"{room}_{split}"] = len(eps)
-    return counts
-
-
-def shuffled_episodes(episodes: list, seed: int, split: str, room: str) -> list:
-    """A room type's episode list in a seeded random order, so that any prefix samples all of its scenes."""
-    order = np.random.default_rng(stable_seed("episode-order", seed, split, room)).permutation(len(episodes))
-    return [episodes[i] for i in order]
-
-
-class _NoBar:
-    def update(self, n: int = 1) -> None:
-        pass
-
-    def close(self) -> None:
-        pass
-
-
-def _progress(total: int, enabled: bool, unit: str):
-    if not enabled or total == 0:
-        return _NoBar()
-    from tqdm import tqdm
-
-    return tqdm(total=total, unit=unit, desc="build", dynamic_ncols=True)
 
 
 __all__ = ["BuildOptions", "BuildReport", "build_dataset", "build_one", "resolve_scenes", "DenseArrays"]

@@ -68,19 +68,20 @@ def make_extractor(weights: Path | None, detr: Path | None) -> Any:
 def build_live(root: Path, opts: Any, names: list[str], progress: bool, controller: Any = None,
                extractor: Any = None):
     """Crawl and write ``names``; ``controller`` defaults to a real ai2thor Controller (needs the extra)."""
-    from mtnav.offline.build import BuildReport, _list_built, _prepare_root, _progress, write_episode_lists
+    from mtnav.offline.build_folder import list_built, prepare_root, progress_bar, write_episode_lists
+    from mtnav.offline.build_options import BuildReport
     from mtnav.world.live import make_controller
 
     t0 = time.perf_counter()
     extractor = extractor if extractor is not None else make_extractor(opts.weights, opts.detr)
     controller = controller if controller is not None else make_controller()
-    order = _prepare_root(root, opts, names)
+    order = prepare_root(root, opts, names)
     todo = [n for n in names if not (root / n / COMPLETE_MARKER).is_file()]
-    bar = _progress(len(todo), progress, "scenes")
+    bar = progress_bar(len(todo), progress, "scenes")
     states = 0
     for name in todo:
         states += write_crawl(root, crawl_scene(controller, name, extractor=extractor))
-        _list_built(root, opts, [name], order)  # the manifest lists a scene once it is built, never before
+        list_built(root, opts, [name], order)  # the manifest lists a scene once it is built, never before
         bar.update(1)
     bar.close()
     episodes = write_episode_lists(root, names, opts)

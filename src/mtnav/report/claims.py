@@ -138,13 +138,13 @@ def check_claims(evals: Mapping[str, Sequence[Mapping[str, Any]]], claims: Seque
             "claim": c.text(), "group": c.group, "metric": c.metric, "better": c.better, "worse": c.worse,
             "paper": None if c.paper_better is None or c.paper_worse is None else [c.paper_better, c.paper_worse],
             "reproduced": None, "verdict": "missing", "ours": None, "interval": None,
-            "seeds": [len(a.values), len(b.values)], "scene_level": bool(scenes and _has_scenes(a, b))}
+            "seeds": [len(a.values), len(b.values)], "scene_level": bool(scenes and a and b and _has_scenes(a, b))}
         if evals.get(c.better) and evals.get(c.worse) and not (a and b):
             row["verdict"] = "no episodes"  # both ran, but no evaluated episode counts (e.g. no unseen-class goal)
         if a and b:
             # the claimed direction as a positive difference: better - worse, or worse - better for REP/CP
             first, second = (b, a) if c.lower_is_better else (a, b)
-            if scenes and _has_scenes(a, b):
+            if row["scene_level"]:
                 d = difference(first.values, second.values, replicates, scenes_a=first.scenes,
                                scenes_b=second.scenes, stratum={**first.rooms, **second.rooms})
             else:

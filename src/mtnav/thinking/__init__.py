@@ -38,6 +38,9 @@ from mtnav.thinking.base import (
     tile,
 )
 from mtnav.thinking.collaboration import MultipleThinkingCollaboration
+from mtnav.contracts import load_plugins
+
+load_plugins()  # thinkings of other packages (entry-point group mtnav.thinkings), after the names above exist
 
 __all__ = [
     "GRID", "PAPER_THINKINGS", "InputSpec", "MultipleThinkingCollaboration", "Option", "Thinking", "ThinkingEncoder",

@@ -18,11 +18,12 @@ from typing import TYPE_CHECKING, ClassVar
 import torch
 from torch import nn
 
-from mtnav.contracts import GRID, POSE_WIDTH, Option, ThinkingSpec, register_spec, thinking_spec
+from mtnav.contracts import (GRID, POSE_WIDTH, EpisodeMetric, Option, RewardTerm, ThinkingSpec, register_metric,
+                             register_reward_term, register_spec, thinking_spec)
 from mtnav.thinking.cells import CellInput
 
 if TYPE_CHECKING:  # the config imports this module, never the other way round at run time
-    from mtnav.models.config import ModelConfig
+    from mtnav.config.model import ModelConfig
 
 
 @dataclass(frozen=True)
@@ -71,6 +72,8 @@ class Thinking(ABC):
     metric: ClassVar[str | None] = None  # the meta-ability metric that judges it (None: none)
     summary: ClassVar[str] = ""  # one line for `mtnav model summary`
     options: ClassVar[tuple[Option, ...]] = ()
+    reward: ClassVar[RewardTerm | None] = None  # a reward of its own (then reward_term is its name)
+    episode_metric: ClassVar[EpisodeMetric | None] = None  # a metric of its own (then metric is its name)
 
     @abstractmethod
     def inputs(self, cfg: ModelConfig) -> tuple[InputSpec, ...]:
@@ -85,7 +88,12 @@ _REGISTRY: dict[str, Thinking] = {}
 
 
 def register_thinking(cls: type[Thinking]) -> type[Thinking]:
-    """Class decorator: make a thinking (its spec and its encoder) available to configs under its name."""
+    """Class decorator: make a thinking (its spec and its encoder, its own reward term and metric if it brings
+    them) available to configs under its name."""
+    if cls.reward is not None:
+        cls.reward_term = register_reward_term(cls.reward).name
+    if cls.episode_metric is not None:
+        cls.metric = register_metric(cls.episode_metric).name
     spec = cls.__dict__.get("spec") or ThinkingSpec(
         name=getattr(cls, "name", None), reward_term=cls.reward_term, metric=cls.metric, summary=cls.summary,
         options=tuple(cls.options))

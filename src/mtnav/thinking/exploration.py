@@ -21,7 +21,7 @@ from mtnav.thinking.base import InputSpec, Thinking, ThinkingEncoder, memory_inp
 from mtnav.thinking.geometry import egocentric_xz, masked_mean, polar, relative_angles, valid_mask, zero_padding
 
 if TYPE_CHECKING:
-    from mtnav.models.config import ModelConfig
+    from mtnav.config.model import ModelConfig
 
 POLAR_POSE_FIELDS = 7
 

@@ -29,7 +29,7 @@ from mtnav.thinking.dropout import FastDropout
 from mtnav.thinking.targets import target_code, target_code_size, target_input
 
 if TYPE_CHECKING:
-    from mtnav.models.config import ModelConfig
+    from mtnav.config.model import ModelConfig
 
 
 class PointwiseConv(nn.Module):

@@ -36,7 +36,7 @@ from mtnav.thinking.geometry import egocentric_xz, masked_softmax, relative_angl
 from mtnav.thinking.targets import target_code, target_code_size, target_input
 
 if TYPE_CHECKING:
-    from mtnav.models.config import ModelConfig
+    from mtnav.config.model import ModelConfig
 
 EGOCENTRIC_FIELDS = 11
 TCN_SCALES: tuple[tuple[int, int], ...] = ((1, 1), (3, 1), (3, 2))  # (kernel, dilation)

@@ -19,7 +19,7 @@ from mtnav.thinking.exploration import NodeMeanEncoder
 from mtnav.thinking.geometry import egocentric_xz, polar
 
 if TYPE_CHECKING:
-    from mtnav.models.config import ModelConfig
+    from mtnav.config.model import ModelConfig
 
 POLAR_CELL_FIELDS = 3
 

@@ -49,7 +49,7 @@ from mtnav.thinking.dropout import FastDropout
 from mtnav.thinking.targets import target_code, target_code_size, target_input
 
 if TYPE_CHECKING:
-    from mtnav.models.config import ModelConfig
+    from mtnav.config.model import ModelConfig
 
 SIMILARITY_SCALE_INIT = 5.0
 POOLED = "search_pooled"  # the cell input of the average-pooled map (thinking/cells.py)

@@ -16,7 +16,7 @@ from mtnav.constants import NUM_CLASSES
 from mtnav.thinking.base import InputSpec
 
 if TYPE_CHECKING:
-    from mtnav.models.config import ModelConfig
+    from mtnav.config.model import ModelConfig
 
 
 def target_input(cfg: ModelConfig) -> InputSpec:

@@ -1,7 +1,7 @@
 """The training config: one typed, frozen dataclass, the ``paper`` and ``quick`` presets, and ``key=value``.
 
 A run is described by a :class:`TrainConfig` (the trainer and its hyper-parameters) plus the model preset and its
-overrides, which build a :class:`~mtnav.models.config.ModelConfig`. Both are written to the run's ``config.yaml``
+overrides, which build a :class:`~mtnav.config.model.ModelConfig`. Both are written to the run's ``config.yaml``
 so that a run folder alone says how it was trained, and ``--resume`` rebuilds exactly that run.
 
 ``key=value`` items are routed by name: a training key sets the :class:`TrainConfig`, any other key must be a
@@ -19,7 +19,7 @@ from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
 from mtnav.errors import MissingFileError
-from mtnav.models.config import ConfigError, ModelConfig, is_model_option, parse_value
+from mtnav.config.model import ConfigError, ModelConfig, is_model_option, parse_value
 from mtnav.options import typed_value
 from mtnav.train.stopping import PlateauRule
 from mtnav.models.presets import preset_config

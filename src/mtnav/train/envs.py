@@ -24,7 +24,7 @@ import numpy as np
 import torch
 
 from mtnav.constants import CLASS_INDEX, NUM_CLASSES
-from mtnav.contracts import REWARD_TERMS, seen_goals
+from mtnav.contracts import REWARD_TERMS, reward_term, seen_goals
 from mtnav.env.config import TaskConfig
 from mtnav.train.config import TrainConfig
 from mtnav.env.rewards import PAPER_META_ABILITY_EPISODES, PAPER_TRAINING_EPISODES, RewardConfig
@@ -32,7 +32,7 @@ from mtnav.env.scenes import SceneProvider, TaskScene
 from mtnav.env.vector import VectorObjectNavEnv
 from mtnav.env.workers import WorkerVectorEnv
 from mtnav.errors import DataError, MissingFileError
-from mtnav.models.config import ModelConfig
+from mtnav.config.model import ModelConfig
 from mtnav.models.zeroshot import blind_objects
 from mtnav.offline.reader import OfflineDataset
 
@@ -85,9 +85,16 @@ def reward_config(model: ModelConfig, window: RmaWindow | None = None) -> Reward
     ``rma_episodes``, or the paper's 0.2M episodes where that is left to the run)."""
     paid = set(model.reward_terms())
     zeroed = {term: 0.0 for term in REWARD_TERMS if term not in paid}
+    extra = tuple((t, _weight(model, t)) for t in model.reward_terms() if t not in REWARD_TERMS)
     if window is None:
         window = RmaWindow({"off": 0, "all": None, "early": model.rma_episodes or PAPER_META_ABILITY_EPISODES}[model.rma])
-    return RewardConfig(**zeroed, meta_ability_episodes=window.episodes)
+    return RewardConfig(**zeroed, meta_ability_episodes=window.episodes, extra=extra)
+
+
+def _weight(model: ModelConfig, name: str) -> float:
+    """A plug-in term's weight: its thinking's option when it names one, else the term's own."""
+    term = reward_term(name)
+    return float(getattr(model, term.weight_option)) if term.weight_option else term.weight
 
 
 def close_rma_window(env: Any, window: RmaWindow) -> None:

@@ -28,10 +28,10 @@ from mtnav.world.alfworld_grids import RealGrids
 from mtnav.world.grid_cells import cell_set
 from mtnav.world.grid_drift import DEFAULT_DRIFT, DriftRules, fit_real_grid
 from mtnav.world.grid_sources import ROBOTHOR_SET, apartment_of
-from mtnav.world.reachability import reconstruct_reachable
+from mtnav.world.reachability import DEFAULT_RULES, ObstacleRules, reconstruct_reachable
 from mtnav.world.reachable_file import reachable_cells
 from mtnav.world.robothor_walls import rebuild_apartment_walls, robothor_scene_with_walls
-from mtnav.world.thor import load_thor_scene
+from mtnav.world.thor import load_thor_scene, thor_scene_names
 
 Cells = set[tuple[int, int]]
 
@@ -96,6 +96,35 @@ class _Pool:
         return {k: dict(sorted(rows.items(), key=lambda kv: order.get(kv[0], 99))) for k, rows in out.items()}
 
 
+def reconstruction_report(reachable_json: dict[str, list], rules: ObstacleRules = DEFAULT_RULES) -> dict[str, dict]:
+    """Per room type: cell-pooled precision and recall of the rebuild against a ``{scene: [[x, z], ...]}`` grid.
+
+    Every scene of the mapping that the thor source knows is rebuilt; the figures pool cells over the scenes of
+    a room type (``n_scenes``, ``n_pred``, ``n_truth`` are totals; ``median_pred``/``median_truth`` per scene).
+    """
+
+    known = set(thor_scene_names("all"))
+    pooled: dict[str, dict[str, list[int]]] = {}
+    for name, cells in reachable_json.items():
+        if name not in known:
+            continue
+        truth = cell_set(reachable_cells(cells, f"reachable: scene {name!r}"))
+        pred = cell_set(reconstruct_reachable(load_thor_scene(name, rebuild=False), rules))
+        acc = pooled.setdefault(room_type_of(name), {"hit": [], "pred": [], "truth": []})
+        acc["hit"].append(len(pred & truth))
+        acc["pred"].append(len(pred))
+        acc["truth"].append(len(truth))
+    report = {}
+    for room, acc in sorted(pooled.items()):
+        hit, n_pred, n_truth = sum(acc["hit"]), sum(acc["pred"]), sum(acc["truth"])
+        report[room] = {
+            "precision": hit / n_pred if n_pred else 0.0, "recall": hit / n_truth if n_truth else 0.0,
+            "n_scenes": len(acc["pred"]), "n_pred": n_pred, "n_truth": n_truth,
+            "median_pred": float(np.median(acc["pred"])), "median_truth": float(np.median(acc["truth"])),
+        }
+    return report
+
+
 def ithor_report(reference: Mapping[str, list], real: RealGrids | None = None,
                  extra: Mapping[str, Cells] | None = None, drift: DriftRules = DEFAULT_DRIFT) -> dict:
     """``{kind: {room: figures}}`` for the iTHOR scenes of ``reference`` (see the module docstring)."""
@@ -149,4 +178,4 @@ def robothor_report(reference: Mapping[str, list],
     return pool.report()
 
 
-__all__ = ["on_wall", "mean_path", "ithor_report", "robothor_report"]
+__all__ = ["on_wall", "mean_path", "ithor_report", "robothor_report", "reconstruction_report"]

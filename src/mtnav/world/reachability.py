@@ -23,7 +23,7 @@ only axis-aligned object boxes and, for single-room scenes, no walls, so the reb
 
 The rules were tuned on the 120 iTHOR scenes against the shared ``reachable/ithor.json`` (a lower bound of the
 true grids: the union of known episode cells, so recall is the number to trust and precision is pessimistic);
-``reconstruction_report`` recomputes these cell-pooled figures (default rules, procthor 0.0.1.dev2 layouts):
+``mtnav.world.grid_report.reconstruction_report`` recomputes these cell-pooled figures (default rules, procthor 0.0.1.dev2 layouts):
 
 =============  =========  ======  ====================  ==============================================
 room type      precision  recall  median cells (ours)   median cells (lower-bound grid)
@@ -53,7 +53,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from mtnav.constants import AGENT_RADIUS, GRID_SIZE, room_type_of
+from mtnav.constants import AGENT_RADIUS, GRID_SIZE
 from mtnav.world.grid_cells import cell_set, components_4
 from mtnav.world.scene import Scene, SceneObject
 
@@ -185,34 +185,3 @@ def compare_cells(pred: np.ndarray, truth: np.ndarray) -> dict[str, float]:
         "precision": hit / len(p) if p else 0.0, "recall": hit / len(t) if t else 0.0,
         "n_pred": len(p), "n_truth": len(t),
     }
-
-
-def reconstruction_report(reachable_json: dict[str, list], rules: ObstacleRules = DEFAULT_RULES) -> dict[str, dict]:
-    """Per room type: cell-pooled precision and recall of the rebuild against a ``{scene: [[x, z], ...]}`` grid.
-
-    Every scene of the mapping that the thor source knows is rebuilt; the figures pool cells over the scenes of
-    a room type (``n_scenes``, ``n_pred``, ``n_truth`` are totals; ``median_pred``/``median_truth`` per scene).
-    """
-    from mtnav.world.reachable_file import reachable_cells
-    from mtnav.world.thor import load_thor_scene, thor_scene_names
-
-    known = set(thor_scene_names("all"))
-    pooled: dict[str, dict[str, list[int]]] = {}
-    for name, cells in reachable_json.items():
-        if name not in known:
-            continue
-        truth = cell_set(reachable_cells(cells, f"reachable: scene {name!r}"))
-        pred = cell_set(reconstruct_reachable(load_thor_scene(name, rebuild=False), rules))
-        acc = pooled.setdefault(room_type_of(name), {"hit": [], "pred": [], "truth": []})
-        acc["hit"].append(len(pred & truth))
-        acc["pred"].append(len(pred))
-        acc["truth"].append(len(truth))
-    report = {}
-    for room, acc in sorted(pooled.items()):
-        hit, n_pred, n_truth = sum(acc["hit"]), sum(acc["pred"]), sum(acc["truth"])
-        report[room] = {
-            "precision": hit / n_pred if n_pred else 0.0, "recall": hit / n_truth if n_truth else 0.0,
-            "n_scenes": len(acc["pred"]), "n_pred": n_pred, "n_truth": n_truth,
-            "median_pred": float(np.median(acc["pred"])), "median_truth": float(np.median(acc["truth"])),
-        }
-    return report

@@ -14,10 +14,10 @@ from mtnav.errors import OptionError
 
 # name -> (module, function); each function takes the parsed args and returns a flat dict of figures.
 BENCHES: dict[str, tuple[str, str]] = {
-    "data": ("mtnav.offline.bench", "bench_data"),
-    "env": ("mtnav.env.bench", "bench_env_cli"),
-    "model": ("mtnav.models.bench", "bench_model_cli"),
-    "train": ("mtnav.train.bench", "bench_train_cli"),
+    "data": ("mtnav.bench.data", "bench_data"),
+    "env": ("mtnav.bench.env", "bench_env_cli"),
+    "model": ("mtnav.bench.model", "bench_model_cli"),
+    "train": ("mtnav.bench.train", "bench_train_cli"),
 }
 
 
