@@ -144,12 +144,10 @@ class TrainConfig:
                                        f"within it: set 'val_interval' to at most {self.plateau_window}")
             if not self.total_steps:
                 raise TrainConfigError("training option 'plateau_window' needs 'total_steps' as the run's maximum")
-            if not self.plateau_delta > 0:
-                raise TrainConfigError(f"training option 'plateau_delta' must be > 0, got {self.plateau_delta}")
         if self.total_steps and self.min_steps > self.total_steps:
             raise TrainConfigError(f"training option 'min_steps' ({self.min_steps}) is above 'total_steps' "
                                    f"({self.total_steps})")
-        for name in ("lr", "adam_eps", "max_grad_norm", "ppo_clip"):
+        for name in ("lr", "adam_eps", "max_grad_norm", "ppo_clip", "plateau_delta"):
             if not getattr(self, name) > 0:
                 raise TrainConfigError(f"training option {name!r} must be > 0, got {getattr(self, name)}")
         for name in ("gamma", "gae_lambda"):
