@@ -19,7 +19,7 @@ SHARED_THOR = REPO.parent / "shared" / "data" / "thor"
 @pytest.fixture(scope="session", autouse=True)
 def _no_network_cache(tmp_path_factory):
     """Tests never download and never see the user's cache: an empty cache folder, downloads off (the env
-    variables reach the CLI subprocesses too). Tests that want a wheel build one (tests/test_world_alfworld.py)."""
+    variables reach the CLI subprocesses too). Tests that want a wheel build one (tests/world/test_world_alfworld.py)."""
     saved = {k: os.environ.get(k) for k in ("MTNAV_CACHE_DIR", "MTNAV_NO_DOWNLOAD")}
     os.environ["MTNAV_CACHE_DIR"] = str(tmp_path_factory.mktemp("mtnav-cache"))
     os.environ["MTNAV_NO_DOWNLOAD"] = "1"

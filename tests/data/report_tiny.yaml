@@ -1,4 +1,4 @@
-# The report pipeline end to end on the 4-scene test dataset (tests/test_report.py): MT trained and evaluated with
+# The report pipeline end to end on the 4-scene test dataset (tests/report/test_report.py): MT trained and evaluated with
 # its recorded episode (Figure 6), Random evaluated, MT-ZS 18/4 trained with class embeddings or left out.
 description: end-to-end test of the report pipeline (the numbers are meaningless)
 seeds: [0]

@@ -103,7 +103,7 @@ class BatchedTrainer:
                 for tensor in [*self.policy.parameters(), *self.policy.buffers()]:
                     dist.broadcast(tensor, src=0)
         # fused: one pass over each parameter instead of six (the paper-size model's 10M parameters: about 16 ms a
-        # step against 88 on one core); the same update to float rounding (tests/test_train_batched.py)
+        # step against 88 on one core); the same update to float rounding (tests/train/test_train_batched.py)
         self.optimizer = torch.optim.Adam(self.policy.parameters(), lr=cfg.lr, eps=cfg.adam_eps, amsgrad=cfg.amsgrad,
                                           fused=self.device.type in ("cpu", "cuda"))
         self.keys = [CELLS if k == "image" and self.cells else k for k in self.policy.required_inputs]

@@ -13,9 +13,12 @@ from types import SimpleNamespace
 import mtnav.train.compiled as compiled
 from mtnav.train.batched import BatchedTrainer
 from mtnav.bench.train import _steady, bench_procs
+import pytest
 from mtnav.train.config import train_config
 
-ROOT = Path(__file__).resolve().parents[1]
+pytestmark = pytest.mark.slow
+
+ROOT = Path(__file__).resolve().parents[2]
 ENV = {**os.environ, "PYTHONPATH": os.pathsep.join([str(ROOT / "src"), os.environ.get("PYTHONPATH", "")])}
 
 TINY = ["num_envs=4", "rollout=5", "val_episodes=2", "val_envs=4", "progress=false", "threads=1", "compile=off",

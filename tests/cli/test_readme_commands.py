@@ -17,9 +17,12 @@ from pathlib import Path
 
 import numpy as np
 
+import pytest
 from mtnav.constants import TARGET_CLASSES
 
-ROOT = Path(__file__).resolve().parents[1]
+pytestmark = pytest.mark.slow
+
+ROOT = Path(__file__).resolve().parents[2]
 SCENES = ["--scenes", "FloorPlan1", "FloorPlan402", "FloorPlan21", "FloorPlan424"]
 TINY_TRAIN = ["total_steps=640", "num_envs=8", "rollout=8", "val_episodes=2", "val_envs=4", "progress=false",
               "threads=1", "compile=off", "lstm_hidden=32", "fusion_channels=4"]

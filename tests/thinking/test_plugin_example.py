@@ -15,8 +15,9 @@ from pathlib import Path
 
 import pytest
 
-ROOT = Path(__file__).resolve().parents[1]
+ROOT = Path(__file__).resolve().parents[2]
 EXAMPLE = ROOT / "examples" / "turn_thinking"
+pytestmark = pytest.mark.slow
 THINKINGS = "thinkings=intuition,search,navigation,exploration,obstacle,turn"
 TINY = ["total_steps=2000", "num_envs=8", "rollout=10", "val_episodes=2", "val_envs=4", "progress=false",
         "threads=1", "compile=off", "lstm_hidden=32", "fusion_channels=4"]

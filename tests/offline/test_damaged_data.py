@@ -19,6 +19,8 @@ from mtnav.offline.episodes import Episode, episode_path, read_episodes, write_e
 from mtnav.offline.errors import DatasetError, ProblemLog
 from mtnav.offline.unpickler import dump_pickle, load_pickle
 
+pytestmark = pytest.mark.data
+
 VAL = "FloorPlan21"  # the val scene: eval on val opens it, and so does a training's validation
 
 

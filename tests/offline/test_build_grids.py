@@ -21,6 +21,8 @@ from mtnav.world.reachability import reconstruct_reachable
 from mtnav.world.scene import Scene
 from mtnav.world.thor import load_thor_scene
 
+pytestmark = pytest.mark.data
+
 REAL, OTHER = "FloorPlan402", "FloorPlan424"
 
 

@@ -14,6 +14,8 @@ from mtnav.train.a3c import A3CTrainer
 from mtnav.train.common import TrainingError
 from mtnav.train.config import train_config
 
+pytestmark = pytest.mark.slow
+
 TINY = ["trainer=a3c", "workers=2", "a3c_rollout=20", "progress=false", "lstm_hidden=32", "fusion_channels=4"]
 
 

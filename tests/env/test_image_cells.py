@@ -21,7 +21,7 @@ from mtnav.thinking.cells import CELLS, CellInput, CellTape, cell_key
 from mtnav.train.config import train_config
 from mtnav.train.envs import open_dataset, train_scenes, train_task
 from mtnav.train.run import train
-from test_offline_support import compact_for, small_scene, tables
+from offline_support import compact_for, small_scene, tables
 
 
 

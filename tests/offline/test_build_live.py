@@ -12,7 +12,10 @@ from mtnav.perception.extractors import GroundTruthDetector, LiveFeatureExtracto
 from mtnav.perception.resnet18 import ResNet18, ResNet18Extractor
 from mtnav.testing.standin_controller import StandInController
 
+import pytest
 from test_live_crawl import tiny_scene  # a 3-cell kitchen whose visibility the live tests work out by hand
+
+pytestmark = pytest.mark.data
 
 
 def test_live_build_writes_the_fields_dense_layout(tmp_path):

@@ -15,6 +15,8 @@ from mtnav.testing.datasets import TEST_SCENES
 from mtnav.offline.check import check_dataset
 from mtnav.offline.reader import COMPLETE_MARKER, OfflineDataset
 
+pytestmark = pytest.mark.data
+
 
 def test_test_dataset_is_complete_and_valid(test_dataset):
     ds = OfflineDataset(test_dataset)

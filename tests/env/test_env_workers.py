@@ -16,6 +16,8 @@ from mtnav.train.envs import _worker_env, train_scenes, open_dataset
 from mtnav.train.run import train
 from mtnav.train.state import env_state, set_env_state
 
+pytestmark = pytest.mark.slow
+
 TINY = ["rollout=10", "val_episodes=2", "val_envs=4", "progress=false", "threads=1", "lstm_hidden=32",
         "fusion_channels=4"]
 

@@ -3,7 +3,7 @@
 One report of tests/data/report_tiny.yaml (MT and MT-ZS trained for a few hundred steps on the 4-scene test
 dataset, Random evaluated, MT's recorded episode drawn as Figure 6) is made per session; the tests check it
 against the metrics module and run it again. The tables' and the report files' logic on every table is tested
-on synthetic evaluations in tests/test_report_tables.py.
+on synthetic evaluations in tests/report/test_report_tables.py.
 """
 
 from __future__ import annotations
@@ -25,7 +25,9 @@ from mtnav.experiments.runner import MissingRunError
 from mtnav.experiments.schedule import run_budget
 from mtnav.report.build import make_report, write_report
 
-DATA = Path(__file__).parent / "data"
+pytestmark = pytest.mark.slow
+
+DATA = Path(__file__).resolve().parents[1] / "data"
 TINY = str(DATA / "report_tiny.yaml")
 DDP = str(DATA / "report_ddp.yaml")
 
@@ -140,7 +142,7 @@ def test_zero_shot_without_embeddings_is_left_out_and_said(tiny, tmp_path, monke
 
 def test_experiment_train_lands_where_the_report_finds_it(tmp_path, monkeypatch, capsys) -> None:
     """``mtnav experiment train`` writes the run and its evaluation where the report reuses them; under torchrun
-    (DDP training itself: tests/test_train_distributed.py) only rank 0 evaluates, and no rank builds data."""
+    (DDP training itself: tests/train/test_train_distributed.py) only rank 0 evaluates, and no rank builds data."""
     from mtnav.cli.main import main
     from mtnav.experiments.runner import run_job
 

@@ -3,7 +3,7 @@
 Each experiment of the ``smoke`` preset gets made-up per-episode results at each seed, aggregated by the metrics
 module as ``mtnav eval`` does; the tables are then recomputed from the episodes and compared cell by cell, and the
 report is written from those results as ``mtnav report`` writes it (complete, then partial). The end-to-end run of
-the pipeline is tests/test_report.py.
+the pipeline is tests/report/test_report.py.
 """
 
 from __future__ import annotations

@@ -17,7 +17,7 @@ from mtnav.offline.reader import COMPLETE_MARKER, FEATURE_TABLES_FILE, OfflineDa
 from mtnav.offline.writer import dense_from_store, write_scene
 from mtnav.perception.features import scene_salt
 from mtnav.world.scene import Scene, SceneObject
-from test_offline_support import CELLS_3X3, compact_for, small_scene, tables
+from offline_support import CELLS_3X3, compact_for, small_scene, tables
 
 
 def _scene_json(name: str) -> Scene:

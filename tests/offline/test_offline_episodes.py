@@ -15,7 +15,7 @@ from mtnav.offline.episodes import (
 )
 from mtnav.offline.errors import DatasetError
 from mtnav.offline.keys import parse_key
-from test_offline_support import OBJECTS_3X3, small_scene
+from offline_support import OBJECTS_3X3, small_scene
 
 
 def test_drawn_episodes_follow_the_protocol():

@@ -8,7 +8,7 @@ import pytest
 
 from mtnav.report.differences import ROWS, Row, block, default_of, readme_block, stale_rows
 
-README = Path(__file__).resolve().parents[1] / "README.md"
+README = Path(__file__).resolve().parents[2] / "README.md"
 
 
 def test_every_stated_default_is_the_code_s() -> None:

@@ -26,6 +26,8 @@ from mtnav.testing.datasets import TEST_SCENES
 from mtnav.train.config import train_config
 from mtnav.train.run import train
 
+pytestmark = pytest.mark.data
+
 TINY = ["num_envs=8", "rollout=10", "val_episodes=2", "val_envs=4", "progress=false", "threads=1",
         "lstm_hidden=32", "fusion_channels=4"]
 # what h5py raises when HDF5's write hits a full disk (the text HDF5 gives, errno 28)

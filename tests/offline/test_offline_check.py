@@ -15,7 +15,7 @@ from mtnav.offline.manifest import Manifest, write_manifest
 from mtnav.offline.reader import FEATURE_TABLES_FILE
 from mtnav.offline.writer import dense_from_store, write_scene
 from mtnav.perception.features import scene_salt
-from test_offline_support import compact_for, small_scene, tables
+from offline_support import compact_for, small_scene, tables
 
 
 def _build(root):
