@@ -130,6 +130,25 @@ def test_second_report_reuses_everything_and_partial_never_overwrites(tiny, glov
     assert (out / "report.md").read_bytes() == before
 
 
+def test_a_partial_report_uses_the_finished_runs_and_trains_nothing(tiny, glove, tmp_path) -> None:
+    import shutil
+
+    out, _, _ = tiny
+    copy = tmp_path / "copy"
+    shutil.copytree(out, copy)
+    (copy / "runs" / "mt_zs_18_4" / "seed0" / "metrics" / "summary.json").unlink()  # as if still training
+    shutil.rmtree(copy / "evals" / "mt_zs_18_4")
+    (copy / "report.md").unlink()
+    with report_log() as logs:
+        result = make_report(TINY, copy, embeddings=str(glove), partial=True)
+    assert not result.complete and result.markdown == copy / "report.partial.md"
+    assert result.missing == ["mt_zs_18_4 seed 0"] and result.jobs == []  # nothing trained, resumed or evaluated
+    assert not any("FAILED" in line for line in logs)
+    claims = {c["claim"]: c for c in json.loads((copy / "report.partial.json").read_text())["claims"]}
+    assert claims["MT-ZS (18/4) > Random in SR (iTHOR, unseen classes of 18/4)"]["verdict"] == "missing"
+    assert not (copy / "runs" / "mt_zs_18_4" / "seed0" / "metrics" / "summary.json").exists()
+
+
 def test_zero_shot_without_embeddings_is_left_out_and_said(tiny, tmp_path, monkeypatch) -> None:
     monkeypatch.setattr("mtnav.experiments.schedule.default_embeddings", lambda: None)
     copy = tmp_path / "copy"

@@ -21,7 +21,7 @@ from pathlib import Path
 from typing import Any
 
 from mtnav.errors import DiskFullError
-from mtnav.experiments.runner import Job, preflight, recorded_path, run_job
+from mtnav.experiments.runner import Job, MissingRunError, preflight, recorded_path, run_job
 from mtnav.experiments.spec import Budget, ExperimentError, load_budget, load_experiment
 from mtnav.processes import die_with_parent
 
@@ -65,8 +65,8 @@ def prepare_datasets(budget: Budget, out: Path) -> dict[str, Path]:
 
 
 def plan_jobs(budget: Budget, out: Path, fingerprints: dict[str, str], allow_train: bool,
-              only: Sequence[str] = (), left_out: Sequence[str] = (), embeddings: str | None = None
-              ) -> tuple[list[Job], list[tuple[Job, str]]]:
+              only: Sequence[str] = (), left_out: Sequence[str] = (), embeddings: str | None = None,
+              partial: bool = False) -> tuple[list[Job], list[tuple[Job, str]]]:
     """Every wanted job, and those with work to do (with what: train, resume, eval), longest first.
 
     Each job is checked before any runs, so a mismatched run folder stops the report here.
@@ -76,7 +76,12 @@ def plan_jobs(budget: Budget, out: Path, fingerprints: dict[str, str], allow_tra
     todo = []
     for job in wanted:
         exp = load_experiment(job.experiment)
-        action = preflight(exp, budget, job, out, fingerprints[exp.dataset], allow_train, embeddings)
+        try:
+            action = preflight(exp, budget, job, out, fingerprints[exp.dataset], allow_train, embeddings)
+        except MissingRunError:
+            if not partial:
+                raise
+            continue  # a run not finished yet: the partial report lists it as missing
         if action != "reuse" or (_records_figure(budget, job) and not recorded_path(out, job).is_file()):
             todo.append((job, action))
     todo.sort(key=lambda ja: ORDER[ja[1]])
@@ -137,7 +142,7 @@ def run_jobs(budget: Budget, out: Path, todo: list[tuple[Job, str]], jobs: int, 
 
 
 def run_budget(preset: str, out: str | Path | None = None, jobs: int | None = None, allow_train: bool = True,
-               only: Sequence[str] | None = None, embeddings: str | None = None) -> BudgetRun:
+               only: Sequence[str] | None = None, embeddings: str | None = None, partial: bool = False) -> BudgetRun:
     """Build the data of report preset ``preset`` and run (or reuse) every job it needs under ``out``.
 
     ``out`` defaults to ``reports/<preset>``; ``only`` restricts the jobs to some experiments; ``embeddings`` (a
@@ -164,7 +169,8 @@ def run_budget(preset: str, out: str | Path | None = None, jobs: int | None = No
         log.warning(f"leaving out {', '.join(left_out)}: zero-shot needs class embeddings (--embeddings GLOVE|minilm)")
     data = prepare_datasets(budget, out)
     fingerprints = {name: dataset_fingerprint(path) for name, path in data.items()}
-    wanted, todo = plan_jobs(budget, out, fingerprints, allow_train, only, left_out, embeddings)
+    wanted, todo = plan_jobs(budget, out, fingerprints, allow_train and not partial, only, left_out, embeddings,
+                             partial)
     log.info(f"report {budget.name}: {len(wanted)} (experiment, seed) jobs, {len(todo)} to run, {jobs} at a time, "
              f"output {out}")
     from mtnav.experiments.plan import plan, plan_text

@@ -247,11 +247,12 @@ def render(budget: Budget, out: Path, tables: list[Table], figures_written: list
 
 
 def make_report(preset: str, out: str | Path | None = None, jobs: int | None = None, allow_train: bool = True,
-                only: Sequence[str] | None = None, embeddings: str | None = None) -> ReportResult:
+                only: Sequence[str] | None = None, embeddings: str | None = None, partial: bool = False
+                ) -> ReportResult:
     """Run what report preset ``preset`` needs (:func:`~mtnav.experiments.schedule.run_budget`, whose arguments
     these are) and write its report under ``out`` (default ``reports/<preset>``)."""
     t0 = time.perf_counter()
-    return write_report(run_budget(preset, out, jobs, allow_train, only, embeddings), t0)
+    return write_report(run_budget(preset, out, jobs, allow_train, only, embeddings, partial), t0)
 
 
 def write_report(run: BudgetRun, t0: float | None = None) -> ReportResult:

@@ -21,6 +21,9 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--embeddings", default=None, metavar="GLOVE|minilm",
                    help="class embeddings for the zero-shot experiments (a GloVe .txt/.hdf5 file, or minilm); "
                         "without them Tables 4 and 9 are left out")
+    p.add_argument("--partial", action="store_true",
+                   help="write the report from the runs that have finished (evaluating them if needed); train "
+                        "nothing and list the rest as missing (a report built over several sittings)")
     p.add_argument("--plan", action="store_true",
                    help="print the compute plan (runs left, env steps, hours) and exit without training")
     p.set_defaults(func=run)
@@ -32,14 +35,14 @@ def run(args: argparse.Namespace) -> int:
     from mtnav.report.build import make_report
 
     result = make_report(args.preset, args.out, jobs=args.jobs, allow_train=not args.no_train, only=args.only,
-                         embeddings=args.embeddings)
+                         embeddings=args.embeddings, partial=args.partial)
     state = "complete" if result.complete else "PARTIAL"
     print(f"report {state}: {result.markdown} ({result.seconds / 60:.1f} min)")
     for f in result.failures:
         print(f"  failed: {f}")
     if result.missing:
         print(f"  missing: {', '.join(result.missing)}")
-    return 0 if result.complete or args.only else 1
+    return 0 if result.complete or args.only or args.partial else 1
 
 
 def _print_plan(args: argparse.Namespace) -> int:
