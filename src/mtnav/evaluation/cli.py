@@ -31,8 +31,9 @@ def register(sub: argparse._SubParsersAction) -> None:
                         "leave free)")
     p.add_argument("--task", action="append", default=[], metavar="KEY=VALUE",
                    help="evaluation task option, repeatable: collisions=move_ahead|any (what CP counts), "
-                        "history_capacity=N (exploration memory; default: the checkpoint's, else the longest "
-                        "episode), move_ahead_on_collision=BOOL, search_reward=correct|detected")
+                        "seen_threshold=C (the 'navigate to' phase), the memories history_capacity=N, "
+                        "obstacle_capacity=N, tomg_threshold=C (default: the checkpoint's), "
+                        "move_ahead_on_collision=BOOL, search_reward=correct|detected")
     p.set_defaults(func=run)
 
 

@@ -232,38 +232,45 @@ def select_episodes(specs: list[EpisodeSpec], episode_ids: list[str], split: str
     return [by_id[e] for e in episode_ids]
 
 
-EVAL_TASK_OPTIONS: dict[str, type] = {"collisions": str, "history_capacity": int, "move_ahead_on_collision": bool,
-                                      "search_reward": str}
+EVAL_TASK_OPTIONS: dict[str, type] = {"collisions": str, "seen_threshold": float, "history_capacity": int,
+                                      "obstacle_capacity": int, "tomg_threshold": float,
+                                      "move_ahead_on_collision": bool, "search_reward": str}
+MEMORY_OPTIONS = ("history_capacity", "obstacle_capacity", "tomg_threshold")  # part of the agent: a checkpoint's own
+REWARD_OPTIONS = ("move_ahead_on_collision", "search_reward")
 
 
 def eval_task_config(agent: str, options: dict[str, Any] | None = None) -> TaskConfig:
     """The evaluation task: the paper's rules, R_B only, with ``options`` (``EVAL_TASK_OPTIONS``) applied.
 
-    The exploration memory's size is part of the agent: a checkpoint trained with a ``history_capacity`` is
-    evaluated with the same one unless ``options`` says otherwise (the metric rules never come from a checkpoint,
-    so that every model of a comparison is scored alike).
+    The memories are part of the agent: a checkpoint trained with another ``history_capacity``,
+    ``obstacle_capacity`` or ``tomg_threshold`` is evaluated with the same unless ``options`` says otherwise (the
+    metric rules, ``collisions`` and ``seen_threshold``, never come from a checkpoint, so that every model of a
+    comparison is scored alike).
     """
     options = dict(options or {})
     unknown = sorted(set(options) - set(EVAL_TASK_OPTIONS))
     if unknown:
         raise OptionError(f"unknown evaluation task option(s) {', '.join(unknown)}: choose from "
                          f"{', '.join(EVAL_TASK_OPTIONS)}")
-    capacity = options.pop("history_capacity", None)
-    if capacity is None:
-        capacity = _trained_history_capacity(agent)
-    rewards = RewardConfig(meta_ability_episodes=0, **{k: options.pop(k) for k in list(options) if k != "collisions"})
-    return TaskConfig(mode="eval", rewards=rewards, memory=MemoryConfig(history_capacity=capacity), **options)
+    memory = {**_trained_memory(agent), **{k: options.pop(k) for k in MEMORY_OPTIONS if k in options}}
+    rewards = RewardConfig(meta_ability_episodes=0, **{k: options.pop(k) for k in REWARD_OPTIONS if k in options})
+    return TaskConfig(mode="eval", rewards=rewards, memory=MemoryConfig(**memory), **options)
 
 
-def _trained_history_capacity(agent: str) -> int:
-    """The ``history_capacity`` a checkpoint was trained with (0, the default, for anything else)."""
+def _trained_memory(agent: str) -> dict[str, Any]:
+    """The memory options a checkpoint was trained with (none for anything else, or a checkpoint older than them)."""
     if agent in ("random", "oracle") or not Path(agent).is_file():
-        return 0
+        return {}
     from mtnav.evaluation.checkpoints import read_payload
 
     train = (read_payload(Path(agent)).get("extra") or {}).get("train_config") or {}
-    value = train.get("history_capacity", 0)
-    return value if isinstance(value, int) and value >= 0 else 0
+    out = {}
+    for key in MEMORY_OPTIONS:
+        value = train.get(key)
+        kind = EVAL_TASK_OPTIONS[key]
+        if isinstance(value, (int, float)) and not isinstance(value, bool) and value >= 0:
+            out[key] = kind(value)
+    return out
 
 
 def evaluate(data: str | Path, agent: str = "random", split: str = "val", episodes: int | None = None,

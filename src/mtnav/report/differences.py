@@ -78,7 +78,7 @@ ROWS: tuple[Row, ...] = (
         "Baseline SAVN/HOZ/DOA's target embedding tiled over the 7×7 map",
         (("model.done_gate", "release"), ("model.done_logit_scale", 0.58), ("model.intuition_target", False))),
     Row("TOMG admission", "a node per sighting of the target", "a node when the target's confidence exceeds 0.4, as "
-        "the release's", "`tomg_threshold` (memory config)", (("memory.tomg_threshold", 0.4),)),
+        "the release's", "`tomg_threshold=C`", (("train.tomg_threshold", 0.4),)),
     Row("dropout", "0.3 after the intuition, search and navigation encoders (the release: 0.35)",
         "0.3, in every preset", "`dropout=P`", (("model.dropout", 0.3), ("quick.dropout", 0.3))),
     Row("R_MA window", "the first 0.2M of 3M training episodes",
@@ -100,11 +100,11 @@ ROWS: tuple[Row, ...] = (
         (("train.search_reward", "correct"),)),
     Row("\"navigate to\" phase (SSR, NSNPL, R_n)", "from \"the first target-visible frame\"",
         "the first frame whose target detection exceeds 0.4 (MT's TOMG threshold) or from which the target is "
-        "visible", "`seen_threshold` (task config)", (("task.seen_threshold", 0.4),)),
+        "visible", "`seen_threshold=C`", (("train.seen_threshold", 0.4),)),
     Row("exploration memory", "every visited node", "every state of the longest episode (201)",
         "`history_capacity=N` (a FIFO; 100 was the earlier default)", (("train.history_capacity", 0),)),
     Row("obstacle memory", "every known unreachable node", "the 32 most recent distinct cells",
-        "`obstacle_capacity` (memory config)", (("memory.obstacle_capacity", 32),)),
+        "`obstacle_capacity=N`", (("train.obstacle_capacity", 32),)),
     Row("REP", "appendix: (L − distinct states) / L",
         "the same, as `rep`; `rep_path` = revisits by moves only / L is reported beside it (the paper's own tables "
         "fit `rep_path` better: its baseline has REP 5.28 < CP 12.74, impossible under its formula)",

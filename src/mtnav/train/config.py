@@ -20,6 +20,7 @@ from typing import TYPE_CHECKING, Any
 
 from mtnav.errors import MissingFileError
 from mtnav.config.model import ConfigError, ModelConfig, is_model_option, parse_value
+from mtnav.contracts import OBSTACLE_CAPACITY, TOMG_THRESHOLD
 from mtnav.options import typed_value
 from mtnav.train.stopping import PlateauRule
 from mtnav.models.presets import preset_config
@@ -52,16 +53,18 @@ class TrainConfig:
     data: str = DEFAULT_DATA
     total_steps: int = 0  # environment steps; 0 = no cap (then total_episodes must cap)
     total_episodes: int = 0  # training episodes; 0 = no cap
-    # the plateau rule (mtnav.train.stopping): stop once the best val SR rose < plateau_delta points over the last
-    # plateau_window steps, not before min_steps; total_steps stays the maximum
-    plateau_window: int = 0  # environment steps; 0 = off (the run trains to its cap)
+    # the plateau rule (mtnav.train.stopping): stop once best val SR rose < plateau_delta over plateau_window steps
+    plateau_window: int = 0  # environment steps; 0 = off (the run trains to its cap, total_steps)
     plateau_delta: float = 2.0  # SR points
-    min_steps: int = 0
+    min_steps: int = 0  # never stop by the rule before this
     # the task (the paper's rules by default; each alternative is this project's earlier behaviour)
     collisions: str = "move_ahead"  # what CP and R_o count: failed MoveAheads | any failed action
     move_ahead_on_collision: bool = True  # the MoveAhead bonus also for a MoveAhead that bumps (paper: "outputs")
     search_reward: str = "correct"  # R_s for a detection of a visible target | for any detection
     history_capacity: int = 0  # exploration memory rows; 0 = every step of the longest episode
+    obstacle_capacity: int = OBSTACLE_CAPACITY  # obstacle memory rows (the most recent distinct cells)
+    tomg_threshold: float = TOMG_THRESHOLD  # a sighting enters the TOMG above this confidence (the release's 0.4)
+    seen_threshold: float = 0.4  # the "navigate to" phase (SSR, NSNPL, R_n) begins at a detection above this
     goals: str = "instance"  # training goals drawn per visible instance (the peers') | uniformly per class
     # rollouts
     num_envs: int = 32  # batched: environments stepped together (per rank)
@@ -92,8 +95,7 @@ class TrainConfig:
     # reproducibility and hardware
     seed: int = 0
     device: str = "auto"  # auto: cuda when there is one, else cpu
-    threads: int = 0  # torch threads per process; 0 = the free cores, re-decided while training (batched) / 1 (A3C)
-    # (a run is bit-for-bit a function of its config only at a fixed thread count: give threads=N to rerun exactly)
+    threads: int = 0  # torch threads a process; 0 = the free cores, re-decided (batched) / 1 (A3C); N reruns exactly
     precision: str = "fp32"  # batched: fp32 | bf16 autocast (bf16 matmuls, fp32 weights) | auto (bf16 where fast)
     compile: str = "auto"  # batched: torch.compile the policy step: off | on | auto (runs >= 200k steps)
     env_workers: int = 0  # batched: step the training envs in K worker processes (0: in this process)
@@ -178,8 +180,10 @@ class TrainConfig:
         base = rewards or RewardConfig()
         rewards = dataclasses.replace(base, move_ahead_on_collision=self.move_ahead_on_collision,
                                       search_reward=self.search_reward)
-        return TaskConfig(mode=mode, collisions=self.collisions, goals=self.goals, rewards=rewards,
-                          memory=MemoryConfig(history_capacity=self.history_capacity))
+        memory = MemoryConfig(history_capacity=self.history_capacity, obstacle_capacity=self.obstacle_capacity,
+                              tomg_threshold=self.tomg_threshold)
+        return TaskConfig(mode=mode, collisions=self.collisions, goals=self.goals, rewards=rewards, memory=memory,
+                          seen_threshold=self.seen_threshold)
 
     def model_config(self) -> ModelConfig:
         """The model this run trains: the preset with its overrides."""
@@ -265,11 +269,9 @@ def split_overrides(items: Iterable[str]) -> tuple[dict[str, Any], dict[str, Any
 
 
 # ------------------------------------------------------------------------------------------------------ presets
-# The update schedule both presets share, chosen by the study in docs/results/protocol/ (same model, same env steps,
-# 2 seeds): with it the batched trainer learns about as much per environment step as the paper's A3C with the
-# field's settings (mean val SR 18.8 vs A3C's 24.2 % at 25-27k steps, 25.0 vs 23.8 % at 50k), while the batched trainer with the
-# field's settings at the old paper preset's batch (lr 1e-4, Adam eps 1e-3, amsgrad, GAE 1, clip 100, 128 envs)
-# collapsed in both seeds to an immediate Done (val SR 7.5 %, episode length 1) from 25k steps on.
+# The update schedule both presets share (docs/results/protocol/, 2 seeds): the batched trainer learns with it about
+# as much per env step as the paper's A3C (val SR 25.0 vs 23.8 % at 50k); with the field's settings (lr 1e-4, Adam
+# eps 1e-3, amsgrad, GAE 1, clip 100, 128 envs) it collapsed to an immediate Done (val SR 7.5 %) from 25k steps on.
 LEARNING_SCHEDULE: dict[str, Any] = dict(trainer="a2c", num_envs=32, rollout=20, lr=7e-4, adam_eps=1e-5, amsgrad=False,
                                          gae_lambda=0.95, max_grad_norm=10.0)
 
@@ -281,12 +283,11 @@ LEARNING_SCHEDULE: dict[str, Any] = dict(trainer="a2c", num_envs=32, rollout=20,
 # `paper` keeps 32 x 20, and `quick size=paper` wants `num_envs=32 rollout=20` too.
 QUICK_BATCH: dict[str, Any] = dict(num_envs=128, rollout=5)
 
-# `paper`: the seed's settings (3M episodes, R_MA in the first 0.2M: 1/15 of the run, the paper-size MT model) on the batched trainer
-# with that schedule, bf16 matmuls where the hardware runs them fast; `trainer=a3c workers=18 lr=1e-4 adam_eps=1e-3
-# amsgrad=true gae_lambda=1 max_grad_norm=100` is the paper's own trainer. `quick`: the `small` model on the same
-# schedule (in the wider batch above) for 2M steps, R_MA in the episodes of its first 1/15 and the model's dropout
-# (0.3, the paper's), validated on 200 val episodes every 250k: the length the learning-curve study
-# (docs/results/curves/) shows still paying that fits 15 minutes on 2 CPU cores.
+# `paper`: the seed's settings (3M episodes, R_MA in the first 1/15, the paper-size model) on the batched trainer,
+# bf16 matmuls where fast; `trainer=a3c workers=18 lr=1e-4 adam_eps=1e-3 amsgrad=true gae_lambda=1
+# max_grad_norm=100` is the paper's own trainer. `quick`: the `small` model, the wider batch, 2M steps (the length
+# the learning-curve study, docs/results/curves/, shows still paying within 15 minutes on 2 cores), R_MA in its
+# first 1/15, dropout 0.3, validated on 200 val episodes every 250k.
 TRAIN_PRESETS: dict[str, dict[str, Any]] = {
     "paper": dict(model="paper", **LEARNING_SCHEDULE, precision="auto", total_episodes=3_000_000,
                   val_interval=2_000_000, val_episodes=250, ckpt_interval=1_000_000),
