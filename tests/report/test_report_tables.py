@@ -187,8 +187,10 @@ def test_left_out_zero_shot_is_said(evals, tmp_path) -> None:
 def test_render_names_the_budget_and_the_missing(evals, tmp_path) -> None:
     info = {"date": "2024-01-01 00:00", "seconds": 60.0, "hardware": "test", "fingerprints": {"ithor": "abc"},
             "phases": None, "embeddings": None, "left_out": []}
-    text = render(BUDGET, tmp_path, all_tables(evals, {}), [], ["mt seed 1"], ["doa seed 0: boom"], info)
-    assert text.startswith("# mtnav report `smoke`") and "- mt seed 1" in text and "- failed: doa seed 0: boom" in text
+    text = render(BUDGET, tmp_path, all_tables(evals, {}), [], ["mt seed 1", "mt seed 2", "doa seed 1"],
+                  ["doa seed 0: boom"], info)
+    assert text.startswith("# mtnav report `smoke`") and "- failed: doa seed 0: boom" in text
+    assert "- mt: seeds 1, 2\n- doa: seed 1\n" in text  # the missing, by experiment
     assert "fingerprint abc" in text and "seeds: 0, 1" in text
 
 

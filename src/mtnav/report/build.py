@@ -202,7 +202,12 @@ def render(budget: Budget, out: Path, tables: list[Table], figures_written: list
     lines.append("")
     if missing or failures:
         lines += ["**PARTIAL REPORT** — these evaluations are missing:", ""]
-        lines += [f"- {m}" for m in missing] + [f"- failed: {f}" for f in failures] + [""]
+        by_exp: dict[str, list[str]] = {}
+        for m in missing:  # "exp seed k"
+            exp, _, seed = m.rpartition(" seed ")
+            by_exp.setdefault(exp, []).append(seed)
+        lines += [f"- {e}: seed{'s' if len(ss) > 1 else ''} {', '.join(ss)}" for e, ss in by_exp.items()]
+        lines += [f"- failed: {f}" for f in failures] + [""]
     if info.get("left_out"):
         lines += [f"**Not run:** {', '.join(info['left_out'])} — zero-shot (Tables 4 and 9) needs class embeddings: "
                   f"`mtnav report {budget.name} --embeddings GLOVE.hdf5` (or install the `sentence` extra for "
