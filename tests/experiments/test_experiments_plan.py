@@ -50,20 +50,21 @@ def _fake_run(folder: Path, steps: int | None = None, seconds: float = 0.0, chec
 def test_the_plan_counts_what_is_left_at_the_measured_rate(tmp_path):
     budget, out = _budget(tmp_path), tmp_path / "out"
     _fake_run(run_dir(out, Job("mt", 0)), steps=1_750_000, seconds=875.0)  # finished: 2,000 steps/s measured
-    _fake_run(run_dir(out, Job("mt", 1)), checkpoint=500_000)  # partial: 1.5M of the expected 2M left
+    _fake_run(run_dir(out, Job("mt", 1)), checkpoint=500_000)  # partial: the finished seed's 1.75M, less 500k
     rows = {(r.job.experiment, r.job.seed): r for r in plan(budget, out)}
     assert set(rows) == {("random", 0), ("random", 1), ("random", 2), ("baseline", 0), ("baseline", 1),
                          ("mt", 0), ("mt", 1), ("mt", 2)}
     assert rows["mt", 0].state == "done" and rows["mt", 0].seconds == 0
     assert rows["mt", 1].state == "partial" and rows["mt", 1].rate == 2000.0 and rows["mt", 1].rate_source == "measured"
-    assert rows["mt", 1].seconds == pytest.approx(1_500_000 / 2000)
+    assert rows["mt", 1].expected_steps == 1_750_000  # where the finished seed stopped, not the budget's 2M
+    assert rows["mt", 1].seconds == pytest.approx(1_250_000 / 2000)
     assert rows["mt", 2].worst_seconds == pytest.approx(4_000_000 / 2000)
     assert rows["baseline", 0].rate == 2500 and rows["baseline", 0].max_steps == 3_000_000
     assert rows["baseline", 0].seconds == pytest.approx(1_500_000 / 2500)
     text = plan_text(budget, list(rows.values()), jobs=2)
-    # left: mt 1.5M + 2M, baseline 2 x 1.5M = 6.5M steps; (750 + 1000 + 2 x 600) s / 2 jobs = 0.41 h
+    # left: mt 1.25M + 1.75M, baseline 2 x 1.5M = 6.0M steps; (625 + 875 + 2 x 600) s / 2 jobs = 0.375 h
     assert "8 runs, 1 done, 1 partial, 3 to train" in text
-    assert "expected: 6.5M env steps, about 0.4 h" in text
+    assert "expected: 6.0M env steps, about 0.4 h" in text
     # worst: mt 3.5M + 4M at 2,000/s, baseline 2 x 3M at 2,500/s: (1750 + 2000 + 2400) s / 2 = 0.85 h
     assert "worst case (every run to its maximum): 13.5M steps, 0.9 h" in text
 

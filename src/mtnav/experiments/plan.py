@@ -2,8 +2,8 @@
 
 Printed before anything trains (and alone by ``mtnav report PRESET --plan``), so a report of several hours is
 sized before it starts. A run's length under the plateau rule is not known in advance: the plan takes the
-budget's expected length (``plan.steps``, from the learning-curve study) and also states the worst case, every
-run to its maximum. The rate of a run is measured where it can be: finished runs of the same experiment under
+length where the experiment's finished runs stopped, else the budget's guess (``plan.steps``, from the
+learning-curve study), and also states the worst case, every run to its maximum. The rate of a run is measured where it can be: finished runs of the same experiment under
 ``OUT`` (their ``steps / seconds``), else the budget's ``plan.rates`` (env steps/s of one job beside the others,
 measured on the machine the budget was written for). A finished run counts nothing; a partial one counts what is
 left after its last checkpoint.
@@ -68,6 +68,12 @@ def measured_rate(budget: Budget, out: Path, experiment: str) -> float | None:
     return sum(rates) / len(rates) if rates else None
 
 
+def finished_lengths(budget: Budget, out: Path, experiment: str) -> list[int]:
+    """Where the finished runs of ``experiment`` under ``out`` stopped: the plan's length for its other seeds."""
+    found = [_summary(run_dir(out, Job(experiment, seed))) for seed in budget.seeds_of(experiment)]
+    return [int(s["steps"]) for s in found if s and s.get("steps")]
+
+
 def plan(budget: Budget, out: Path, only: list[str] | None = None, left_out: list[str] | None = None
          ) -> list[PlannedRun]:
     """Every (experiment, seed) of ``budget`` with what it still needs."""
@@ -78,7 +84,9 @@ def plan(budget: Budget, out: Path, only: list[str] | None = None, left_out: lis
         exp = load_experiment(name)
         opts = _options(budget, name)
         max_steps = int(opts.get("total_steps", 0))
-        expected = int(budget.plan_steps.get(name, budget.plan_steps.get("default", max_steps)))
+        lengths = finished_lengths(budget, out, name)
+        expected = (round(sum(lengths) / len(lengths)) if lengths else
+                    int(budget.plan_steps.get(name, budget.plan_steps.get("default", max_steps))))
         expected = min(expected, max_steps) if max_steps else expected
         measured = measured_rate(budget, out, name)
         rate = measured or float(budget.plan_rates.get(name, budget.plan_rates.get("default", DEFAULT_RATE)))
@@ -121,4 +129,4 @@ def plan_text(budget: Budget, rows: list[PlannedRun], jobs: int) -> str:
     return "\n".join(lines)
 
 
-__all__ = ["PlannedRun", "measured_rate", "plan", "plan_text"]
+__all__ = ["PlannedRun", "finished_lengths", "measured_rate", "plan", "plan_text"]
