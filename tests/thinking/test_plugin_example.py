@@ -87,8 +87,11 @@ def test_a_model_with_the_sixth_thinking_trains_evaluates_and_is_summarised(site
 
 def test_without_the_package_its_checkpoint_is_refused_by_name(site, test_dataset, tmp_path):
     run = tmp_path / "run"
-    _run(site, "mtnav", "train", "quick", THINKINGS, f"data={test_dataset}", *TINY, "--run-dir", str(run),
-         cwd=tmp_path)
+    # trained with the envs in a worker process, which finds the plug-in's reward term on its own
+    _run(site, "mtnav", "train", "quick", THINKINGS, f"data={test_dataset}", *TINY, "env_workers=1",
+         "--run-dir", str(run), cwd=tmp_path)
+    rows = [json.loads(line) for line in (run / "metrics" / "train.jsonl").read_text().splitlines()]
+    assert rows and "turn_rate" in rows[-1]  # the worker's episodes carry the plug-in's metric
     env = {k: v for k, v in os.environ.items() if k != "PYTHONPATH"}
     done = subprocess.run(["mtnav", "eval", "--agent", str(run / "checkpoints" / "best.pt"), "--data",
                            str(test_dataset), "--split", "val", "--episodes", "1"], cwd=tmp_path, env=env,

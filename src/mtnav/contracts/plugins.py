@@ -96,6 +96,9 @@ def register_metric(metric: EpisodeMetric) -> EpisodeMetric:
 
 
 def reward_term(name: str) -> RewardTerm:
+    """The registered term ``name``; plug-ins are loaded first where they were not (an env worker process)."""
+    if name not in _REWARDS:
+        load_plugins()
     try:
         return _REWARDS[name]
     except KeyError:
@@ -107,7 +110,8 @@ def reward_terms() -> tuple[RewardTerm, ...]:
 
 
 def episode_metrics() -> tuple[EpisodeMetric, ...]:
-    """The metrics registered by plug-ins, in registration order."""
+    """The metrics registered by plug-ins, in registration order (loading them once in a fresh process)."""
+    load_plugins()
     return tuple(_METRICS.values())
 
 

@@ -43,6 +43,7 @@ from mtnav.env.config import TaskConfig
 from mtnav.env.embeddings import embedding_table
 from mtnav.env.episodes import EpisodeSpec, check_episode, sample_training_episode
 from mtnav.env.memory import AgentMemory
+from mtnav.contracts.plugins import episode_metrics as plugin_metrics
 from mtnav.env.metrics import NEVER, EpisodeRecord, episode_metrics
 from mtnav.env.rewards import total_reward
 from mtnav.env.scenes import SceneProvider
@@ -375,14 +376,15 @@ class VectorObjectNavEnv(VectorEnv):
     def _episode_info(self, info: dict[str, Any], rows: np.ndarray, success: np.ndarray) -> None:
         n = self.num_envs
         ep: dict[str, np.ndarray] = {"r": np.zeros(n), "l": np.zeros(n, np.int64), "t": np.zeros(n)}
-        for k in EPISODE_FLOATS:
+        keys = (*EPISODE_FLOATS, *(m.name for m in plugin_metrics()))  # plug-in thinkings' metrics too
+        for k in keys:
             ep.setdefault(k, np.full(n, np.nan))
         metrics = np.full(n, None, dtype=object)
         for i in rows.tolist():
             m = episode_metrics(self.record(i, bool(success[i])), self.config.collisions)
             metrics[i] = m
             ep["r"][i], ep["l"][i], ep["t"][i] = m["reward"], m["ep_length"], m["episode_time"]
-            for k in EPISODE_FLOATS:
+            for k in keys:
                 ep[k][i] = np.nan if m[k] is None else m[k]
         mask = np.zeros(n, bool)
         mask[rows] = True

@@ -22,6 +22,7 @@ import torch
 from torch import nn
 
 from mtnav.contracts import META_METRICS
+from mtnav.contracts.plugins import episode_metrics as plugin_metrics
 from mtnav.errors import DataError, MissingFileError, MtnavError
 from mtnav.env.rewards import RewardConfig
 from mtnav.env.scenes import SceneProvider
@@ -99,7 +100,8 @@ class EpisodeStats:
 
     def __init__(self, window: int = WINDOW) -> None:
         self.window = window
-        self.values: dict[str, deque] = {k: deque(maxlen=window) for k in TRAIN_METRICS + META_METRICS}
+        keys = (*TRAIN_METRICS, *META_METRICS, *(m.name for m in plugin_metrics()))  # plug-ins' metrics too
+        self.values: dict[str, deque] = {k: deque(maxlen=window) for k in keys}
         self.count = 0
 
     def add_info(self, info: dict[str, Any]) -> int:
@@ -109,8 +111,9 @@ class EpisodeStats:
         ep = info["episode_metrics"]
         rows = np.flatnonzero(mask)
         for k, buf in self.values.items():
-            src = ep["l"] if k == "ep_length" else ep[k]
-            buf.extend(float(v) for v in src[rows])
+            src = ep["l"] if k == "ep_length" else ep.get(k)
+            if src is not None:
+                buf.extend(float(v) for v in src[rows])
         self.count += len(rows)
         return len(rows)
 
