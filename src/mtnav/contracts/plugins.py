@@ -105,10 +105,6 @@ def reward_term(name: str) -> RewardTerm:
         raise ValueError(f"unknown reward term {name!r}; registered: {', '.join(sorted(_REWARDS)) or 'none'}") from None
 
 
-def reward_terms() -> tuple[RewardTerm, ...]:
-    return tuple(_REWARDS.values())
-
-
 def episode_metrics() -> tuple[EpisodeMetric, ...]:
     """The metrics registered by plug-ins, in registration order (loading them once in a fresh process)."""
     load_plugins()
@@ -137,4 +133,4 @@ def load_plugins() -> list[str]:
 
 
 __all__ = ["ENTRY_POINT_GROUP", "REWARD_TERMS", "EpisodeMetric", "RewardTerm", "Transition", "episode_metrics", "load_plugins",
-           "register_metric", "register_reward_term", "reward_term", "reward_terms"]
+           "register_metric", "register_reward_term", "reward_term"]

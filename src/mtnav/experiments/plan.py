@@ -58,20 +58,13 @@ def _options(budget: Budget, experiment: str) -> dict:
     return {**budget.train_options, **budget.experiment_options.get(experiment, {})}
 
 
-def measured_rate(budget: Budget, out: Path, experiment: str) -> float | None:
-    """Mean env steps/s of the finished runs of ``experiment`` under ``out`` (None: none finished yet)."""
-    rates = []
-    for seed in budget.seeds_of(experiment):
-        s = _summary(run_dir(out, Job(experiment, seed)))
-        if s and s.get("seconds"):
-            rates.append(float(s["steps"]) / float(s["seconds"]))
-    return sum(rates) / len(rates) if rates else None
-
-
-def finished_lengths(budget: Budget, out: Path, experiment: str) -> list[int]:
-    """Where the finished runs of ``experiment`` under ``out`` stopped: the plan's length for its other seeds."""
-    found = [_summary(run_dir(out, Job(experiment, seed))) for seed in budget.seeds_of(experiment)]
-    return [int(s["steps"]) for s in found if s and s.get("steps")]
+def finished(budget: Budget, out: Path, experiment: str) -> tuple[list[int], float | None]:
+    """Where the finished runs of ``experiment`` under ``out`` stopped (the plan's length for its other seeds),
+    and their mean env steps/s (None: none finished yet)."""
+    found = [s for s in (_summary(run_dir(out, Job(experiment, seed))) for seed in budget.seeds_of(experiment))
+             if s and s.get("steps")]
+    rates = [float(s["steps"]) / float(s["seconds"]) for s in found if s.get("seconds")]
+    return [int(s["steps"]) for s in found], (sum(rates) / len(rates) if rates else None)
 
 
 def plan(budget: Budget, out: Path, only: list[str] | None = None, left_out: list[str] | None = None
@@ -84,11 +77,10 @@ def plan(budget: Budget, out: Path, only: list[str] | None = None, left_out: lis
         exp = load_experiment(name)
         opts = _options(budget, name)
         max_steps = int(opts.get("total_steps", 0))
-        lengths = finished_lengths(budget, out, name)
+        lengths, measured = finished(budget, out, name)
         expected = (round(sum(lengths) / len(lengths)) if lengths else
                     int(budget.plan_steps.get(name, budget.plan_steps.get("default", max_steps))))
         expected = min(expected, max_steps) if max_steps else expected
-        measured = measured_rate(budget, out, name)
         rate = measured or float(budget.plan_rates.get(name, budget.plan_rates.get("default", DEFAULT_RATE)))
         for seed in budget.seeds_of(name):
             job = Job(name, seed)
@@ -129,4 +121,4 @@ def plan_text(budget: Budget, rows: list[PlannedRun], jobs: int) -> str:
     return "\n".join(lines)
 
 
-__all__ = ["PlannedRun", "finished_lengths", "measured_rate", "plan", "plan_text"]
+__all__ = ["PlannedRun", "finished", "plan", "plan_text"]

@@ -99,23 +99,10 @@ def platform_record() -> dict[str, Any]:
     return platform_info()
 
 
-def train_minutes(budget: Budget, out: Path) -> float:
-    """Minutes of training over every run of the budget, from each run's ``metrics/summary.json`` (``seconds``):
-    what a report that reused its runs cost to make, beside the minutes its own invocation took."""
-    total = 0.0
-    for name in budget.experiments:
-        for seed in budget.seeds_of(name):
-            summary = run_dir(out, Job(name, seed)) / "metrics" / "summary.json"
-            try:
-                total += float(json.loads(summary.read_text()).get("seconds", 0.0))
-            except (OSError, ValueError, TypeError, AttributeError):
-                continue  # untrained (Random) or unreadable: nothing to add
-    return total / 60.0
-
-
 def run_records(budget: Budget, out: Path) -> list[dict[str, Any]]:
     """Every finished run's length and why it stopped (the plateau rule or its cap), its best validation and its
-    training time, from ``metrics/summary.json``."""
+    training time, from ``metrics/summary.json``: the minutes summed are what a report that reused its runs cost
+    to make, beside the minutes its own invocation took."""
     rows = []
     for name in budget.experiments:
         if not load_experiment(name).trains:
@@ -130,6 +117,7 @@ def run_records(budget: Budget, out: Path) -> list[dict[str, Any]]:
             rows.append({"experiment": name, "seed": seed, "steps": s.get("steps"), "reason": stop.get("reason"),
                          "best_step": best.get("step"), "best_val_sr": None if "success" not in best
                          else round(100 * best["success"], 1), "minutes": round(s.get("seconds", 0.0) / 60, 1),
+                         "seconds": float(s.get("seconds", 0.0)),
                          "val_curve": stop.get("val_curve")})
     return rows
 
@@ -294,11 +282,12 @@ def write_report(run: BudgetRun, t0: float | None = None) -> ReportResult:
     from mtnav.report.claims import check_claims
 
     claims = check_claims(evals)
+    runs = run_records(budget, out)  # each run's summary, read once: the runs table and the training minutes
     info = {"date": time.strftime("%Y-%m-%d %H:%M"), "seconds": time.perf_counter() - t0, "hardware": hardware(),
             "platform": platform_record(), "claims": claims,
             "fingerprints": run.fingerprints, "phases": phases, "embeddings": run.embeddings,
             "left_out": run.left_out, "curves": curves, "curve_levels": levels,
-            "train_minutes": train_minutes(budget, out), "runs": run_records(budget, out)}
+            "runs": runs, "train_minutes": sum(r["seconds"] for r in runs) / 60.0}
     text = render(budget, out, tables, figs, missing, failures, info)
     stem = "report" if complete else "report.partial"
     if complete:  # a complete report supersedes an earlier partial one
