@@ -4,7 +4,7 @@ Importing this module registers the id (``gymnasium.make("mtnav.gym:mtnav/Object
 for you). ``split="train"`` draws training episodes from the dataset's training scenes; ``"val"`` / ``"test"``
 runs the dataset's episode lists in order (evaluation mode: 100 steps, 200 in living rooms), skipping, and
 counting in ``env.unwrapped.episode_account``, the entries that cannot be run faithfully. ``task`` is a
-:class:`~mtnav.env.config.TaskConfig` (or its dict) for other rules; ``episodes`` keeps the first N of each
+:class:`~mtnav.config.task.TaskConfig` (or its dict) for other rules; ``episodes`` keeps the first N of each
 room type's list.
 """
 
@@ -21,7 +21,7 @@ SPLITS = ("train", "val", "test")
 
 
 def _setup(data: str | Path, split: str, task: Any, episodes: int | None):
-    from mtnav.env.config import TaskConfig
+    from mtnav.config.task import TaskConfig
     from mtnav.env.scenes import SceneProvider
     from mtnav.offline.reader import OfflineDataset
 

@@ -1,50 +1,28 @@
-"""Typed ``key=value`` options from the command line, one parser for every config (model, training, ...).
+"""``key=value`` onto a nested, typed configuration: one reader for every config (training, task, model).
 
-A value's type comes from the config dataclass's annotation; text that does not fit is an error that names the
-option, so a typo never silently becomes a string. A key given twice is an error too (``unique_keys``): the
-last value would win without a word, and which one was meant is not known.
+A config is shown as a tree of sections (``train``, ``task.rewards``, ``model.options.search``, ...) whose leaves
+carry a type. :func:`apply_items` turns that tree into an OmegaConf structured config, so a value is converted to
+its leaf's type and a key that is not in the tree is refused, both with a message naming the key. A key may be
+given by its full path (``task.rewards.success=10``) or by its leaf name alone where that is unique
+(``success=10``), the habit of every earlier command line. Two conveniences are ours: an integer may be written
+``1e6``, and a tuple ``a,b`` as well as ``[a,b]``.
+
+A key given twice is an error too (:func:`unique_keys`): the last value would win without a word, and which one
+was meant is not known.
 """
 
 from __future__ import annotations
 
+import dataclasses
+import difflib
 import types
 import typing
-from collections.abc import Iterable
+from collections.abc import Iterable, Mapping
 from typing import Any
 
 from mtnav.errors import OptionError
 
-TRUE = frozenset({"true", "1", "yes", "on"})
-FALSE = frozenset({"false", "0", "no", "off"})
-
-
-def typed_value(kind: Any, text: str, what: str, error: type[Exception] = OptionError) -> Any:
-    """``text`` as ``kind`` (bool, int — ``1e6`` included —, float, str, or a tuple of strings from ``a,b``/
-    ``[a,b]``); ``what`` names the option in the error, e.g. ``"model option 'lstm_hidden'"``."""
-    text = text.strip()
-    if kind is bool:
-        low = text.lower()
-        if low in TRUE or low in FALSE:
-            return low in TRUE
-        raise error(f"{what} expects true or false, got {text!r}")
-    if kind is int:
-        try:
-            if "e" in text.lower() and float(text).is_integer():
-                return int(float(text))
-            return int(text)
-        except ValueError:
-            raise error(f"{what} expects an integer, got {text!r}") from None
-    if kind is float:
-        try:
-            return float(text)
-        except ValueError:
-            raise error(f"{what} expects a number, got {text!r}") from None
-    if typing.get_origin(kind) is tuple:
-        inner = text[1:-1] if text.startswith("[") and text.endswith("]") else text
-        return tuple(part.strip() for part in inner.split(",") if part.strip())
-    if kind is str or typing.get_origin(kind) in (typing.Union, types.UnionType, typing.Literal):
-        return text
-    raise error(f"{what} cannot be set with key=value")
+Tree = dict[str, Any]  # nested {name: value or Tree}
 
 
 def unique_keys(items: Iterable[str], what: str = "option") -> None:
@@ -60,3 +38,185 @@ def unique_keys(items: Iterable[str], what: str = "option") -> None:
             raise OptionError(f"{what} {key!r} is given twice ({key}={seen[key]} and {key}={value.strip()}): "
                               "give it once")
         seen[key] = value.strip()
+
+
+def dataclass_tree(obj: Any, skip: Iterable[str] = ()) -> tuple[Tree, Tree]:
+    """(values, types) of a dataclass instance as trees; a field that is itself a dataclass is a subtree.
+    ``skip``: dotted paths left out (fields the program sets, not the user)."""
+    skip = set(skip)
+    hints = typing.get_type_hints(type(obj))
+    values: Tree = {}
+    kinds: Tree = {}
+    for f in dataclasses.fields(obj):
+        if f.name in skip:
+            continue
+        value = getattr(obj, f.name)
+        if dataclasses.is_dataclass(value):
+            inner = {p.partition(".")[2] for p in skip if p.startswith(f.name + ".")}
+            values[f.name], kinds[f.name] = dataclass_tree(value, inner)
+        else:
+            values[f.name], kinds[f.name] = value, hints[f.name]
+    return values, kinds
+
+
+def leaf_paths(kinds: Tree, prefix: str = "") -> dict[str, Any]:
+    """Every leaf of a types tree by its dotted path."""
+    out: dict[str, Any] = {}
+    for name, kind in kinds.items():
+        path = f"{prefix}{name}"
+        if isinstance(kind, dict):
+            out.update(leaf_paths(kind, path + "."))
+        else:
+            out[path] = kind
+    return out
+
+
+def parse_items(values: Tree, kinds: Tree, items: Iterable[str] | Mapping[str, Any], what: str = "option",
+                aliases: Mapping[str, str] | None = None) -> dict[str, Any]:
+    """The typed values of ``items`` (``["lr=3e-4", "task.collisions=any"]``, or a mapping of keys to values
+    already typed) by full path, each converted to its leaf's type by OmegaConf over the tree ``values``.
+
+    ``what`` names the config in errors (``"training option"``). ``aliases``: more short names (``model`` for
+    ``model.preset``); a leaf name is a short name of its own path where no other leaf has it. A later item
+    overrides an earlier one of the same path, so layers of options compose (the command line refuses a key
+    given twice: :func:`unique_keys`).
+    """
+    from omegaconf import OmegaConf
+    from omegaconf.errors import OmegaConfBaseException
+
+    paths = leaf_paths(kinds)
+    short = _short_names(paths, aliases or {})
+    pairs = items.items() if isinstance(items, Mapping) else (_split_item(item, what) for item in items)
+    dotlist: list[str] = []
+    typed: list[tuple[str, Any]] = []
+    given: dict[str, str] = {}
+    for key, value in pairs:
+        path = _resolve(key, paths, short, what)
+        given[path] = key
+        if isinstance(value, str) and paths[path] is not str:  # a string is taken as it is, never parsed
+            dotlist.append(f"{path}={_normal_text(paths[path], value)}")
+        else:
+            typed.append((path, list(value) if isinstance(value, tuple) else value))
+    schema = OmegaConf.structured(_dataclass_of("Config", values, kinds))
+    try:
+        merged = OmegaConf.merge(schema, OmegaConf.from_dotlist(dotlist))
+        for path, value in typed:
+            OmegaConf.update(merged, path, value, merge=False)
+    except OmegaConfBaseException as e:
+        raise OptionError(f"{what} {e.full_key or '?'!r}: {str(e).splitlines()[0]}") from None
+    return {path: _plain(_select(merged, path)) for path in given}
+
+
+def flat(tree: Mapping[str, Any], skip: Iterable[str] = (), prefix: str = "") -> dict[str, Any]:
+    """A values tree as ``{dotted path: value}``, leaving out the paths in ``skip``."""
+    skip = set(skip)
+    out: dict[str, Any] = {}
+    for name, value in tree.items():
+        path = f"{prefix}{name}"
+        if path in skip:
+            continue
+        if isinstance(value, Mapping):
+            out.update(flat(value, {p for p in skip}, path + "."))
+        else:
+            out[path] = value
+    return out
+
+
+def apply_items(values: Tree, kinds: Tree, items: Iterable[str] | Mapping[str, Any], what: str = "option",
+                aliases: Mapping[str, str] | None = None) -> Tree:
+    """``values`` with ``items`` applied (typed as :func:`parse_items` types them); a new tree."""
+    out = _copy(values)
+    for path, value in parse_items(values, kinds, items, what, aliases).items():
+        *parents, leaf = path.split(".")
+        node = out
+        for name in parents:
+            node = node[name]
+        node[leaf] = value
+    return out
+
+
+def _select(cfg: Any, path: str) -> Any:
+    from omegaconf import OmegaConf
+
+    value = OmegaConf.select(cfg, path)
+    return OmegaConf.to_container(value) if OmegaConf.is_config(value) else value
+
+
+def _copy(tree: Tree) -> Tree:
+    return {k: _copy(v) if isinstance(v, dict) else v for k, v in tree.items()}
+
+
+def _split_item(item: str, what: str) -> tuple[str, str]:
+    key, sep, value = item.partition("=")
+    if not sep or not key.strip():
+        raise OptionError(f"{what}s are key=value, got {item!r}")
+    return key.strip(), value.strip()
+
+
+def _short_names(paths: Mapping[str, Any], aliases: Mapping[str, str]) -> dict[str, str | None]:
+    """Leaf name -> its path where unique, None where several leaves share it; then the aliases."""
+    short: dict[str, str | None] = {}
+    for path in paths:
+        leaf = path.rpartition(".")[2]
+        short[leaf] = None if leaf in short else path
+    short.update(aliases)
+    return short
+
+
+def _resolve(key: str, paths: Mapping[str, Any], short: Mapping[str, str | None], what: str) -> str:
+    if key in paths:
+        return key
+    if key in short:
+        path = short[key]
+        if path is None:
+            where = ", ".join(p for p in paths if p.rpartition(".")[2] == key)
+            raise OptionError(f"{what} {key!r} is ambiguous: give its full name ({where})")
+        return path
+    near = difflib.get_close_matches(key, list(dict.fromkeys([*paths, *(k for k, v in short.items() if v)])), n=3)
+    hint = f"; did you mean {' or '.join(near)}?" if near else " (`mtnav config show` lists them all)"
+    raise OptionError(f"unknown {what} {key!r}{hint}")
+
+
+def _normal_text(kind: Any, text: str) -> str:
+    """The text OmegaConf reads as ``kind``: ``1e6`` as an integer, ``a,b`` as a tuple."""
+    if kind is int and "e" in text.lower():
+        try:
+            number = float(text)
+        except ValueError:
+            return text
+        return str(int(number)) if number.is_integer() else text
+    if typing.get_origin(kind) is tuple and not text.startswith("["):
+        return f"[{text}]"
+    return text
+
+
+def _dataclass_of(name: str, values: Tree, kinds: Tree) -> type:
+    """A dataclass whose fields are the tree's leaves (typed, with the tree's values as defaults)."""
+    fields = []
+    for key, kind in kinds.items():
+        if isinstance(kind, dict):
+            sub = _dataclass_of(f"{name}_{key}", values[key], kind)
+            fields.append((key, sub, dataclasses.field(default_factory=sub)))
+        else:
+            fields.append((key, _omegaconf_type(kind), dataclasses.field(default=values[key])))
+    return dataclasses.make_dataclass(name, fields, frozen=False)
+
+
+def _omegaconf_type(kind: Any) -> Any:
+    """``int | None`` as ``Optional[int]``; a ``Literal`` or another union as ``str`` or ``Any``."""
+    origin = typing.get_origin(kind)
+    if origin in (typing.Union, types.UnionType):
+        args = [a for a in typing.get_args(kind) if a is not type(None)]
+        return typing.Optional[args[0]] if len(args) == 1 else Any
+    if origin is typing.Literal:
+        return str
+    return kind
+
+
+def _plain(tree: Any) -> Any:
+    """OmegaConf's lists back as the tuples the configs hold."""
+    if isinstance(tree, dict):
+        return {k: _plain(v) for k, v in tree.items()}
+    if isinstance(tree, list):
+        return tuple(_plain(v) for v in tree)
+    return tree

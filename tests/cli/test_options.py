@@ -4,27 +4,47 @@ from __future__ import annotations
 
 import pytest
 
-from mtnav.options import typed_value
+from mtnav.errors import OptionError
+from mtnav.options import apply_items, flat, parse_items
+
+VALUES = {"train": {"lr": 1e-4, "total_steps": 0, "data": "data/ithor", "amsgrad": True},
+          "task": {"collisions": "move_ahead", "rewards": {"success": 5.0, "search": 0.01}},
+          "model": {"thinkings": ("intuition",), "search": 8, "preset": "small"}}
+KINDS = {"train": {"lr": float, "total_steps": int, "data": str, "amsgrad": bool},
+         "task": {"collisions": str, "rewards": {"success": float, "search": float}},
+         "model": {"thinkings": tuple[str, ...], "search": int, "preset": str}}
 
 
-def test_values_take_the_annotated_type():
-    assert typed_value(int, "500000", "x") == 500000
-    assert typed_value(int, "5e5", "x") == 500000  # scientific notation for step counts
-    assert typed_value(float, "3e-4", "x") == pytest.approx(3e-4)
-    assert typed_value(bool, "Off", "x") is False and typed_value(bool, "yes", "x") is True
-    assert typed_value(tuple[str, ...], "[intuition, search]", "x") == ("intuition", "search")
-    assert typed_value(str | None, " data/ithor ", "x") == "data/ithor"
+def test_values_take_the_leafs_type_by_path_or_unique_name():
+    got = parse_items(VALUES, KINDS, ["total_steps=5e5", "train.lr=3e-4", "amsgrad=Off", "success=10",
+                                      "thinkings=[intuition, search]", "data= runs/a b:c "])
+    assert got == {"train.total_steps": 500_000, "train.lr": pytest.approx(3e-4), "train.amsgrad": False,
+                   "task.rewards.success": 10.0, "model.thinkings": ("intuition", "search"),
+                   "train.data": "runs/a b:c"}  # a string is taken as it is, never parsed
+    assert parse_items(VALUES, KINDS, ["thinkings=intuition,search"]) == {"model.thinkings": ("intuition", "search")}
+    assert parse_items(VALUES, KINDS, {"lr": 0.5, "thinkings": ("a",)}) == {"train.lr": 0.5, "model.thinkings": ("a",)}
+    assert parse_items(VALUES, KINDS, ["lr=1", "train.lr=2"]) == {"train.lr": 2.0}  # layers: the later one wins
 
 
-@pytest.mark.parametrize("kind,text,word", [(int, "2.5", "an integer"), (float, "fast", "a number"), (bool, "maybe", "true or false")])
-def test_wrong_types_name_the_option(kind, text, word):
-    with pytest.raises(ValueError, match=f"training option 'lr' expects {word}"):
-        typed_value(kind, text, "training option 'lr'")
+def test_apply_items_returns_a_new_tree_and_leaves_the_old_one():
+    tree = apply_items(VALUES, KINDS, ["success=2", "model=paper"], aliases={"model": "model.preset"})
+    assert tree["task"]["rewards"] == {"success": 2.0, "search": 0.01} and tree["model"]["preset"] == "paper"
+    assert VALUES["task"]["rewards"]["success"] == 5.0
+    assert flat(tree, skip=("model",))["task.rewards.success"] == 2.0 and "model.preset" not in flat(tree, ("model",))
 
 
-def test_options_that_key_value_cannot_set_are_refused():
-    with pytest.raises(KeyError, match="cannot be set"):
-        typed_value(dict[str, int], "a=1", "training option 'model_overrides'", KeyError)
+@pytest.mark.parametrize("item,message", [
+    ("total_steps=2.5", "option 'train.total_steps': Value '2.5' of type 'float' could not be converted to Integer"),
+    ("lr=fast", "option 'train.lr': Value 'fast' of type 'str' could not be converted to Float"),
+    ("amsgrad=maybe", "option 'train.amsgrad': Value 'maybe' is not a valid bool"),
+    ("search=1", "option 'search' is ambiguous: give its full name (task.rewards.search, model.search)"),
+    ("lrr=1", "unknown option 'lrr'; did you mean lr?"),
+    ("train.lr", "options are key=value, got 'train.lr'"),
+])
+def test_bad_items_name_the_option(item, message):
+    with pytest.raises(OptionError) as e:
+        parse_items(VALUES, KINDS, [item] if isinstance(item, str) else item)
+    assert str(e.value).startswith(message)
 
 
 def test_a_key_given_twice_is_an_error_naming_it_and_both_values():
@@ -49,5 +69,5 @@ def test_the_command_line_refuses_a_repeated_option_before_it_starts(argv, tmp_p
     key = argv[-1].split("=")[0]
     assert main([a.replace("{tmp}", str(tmp_path)) for a in argv]) == 2
     err = capsys.readouterr().err
-    assert f"error: {'--task' if '--task' in argv else 'option'} '{key}' is given twice" in err
+    assert f"error: {'--task option' if '--task' in argv else 'option'} '{key}' is given twice" in err
     assert "Traceback" not in err and not (tmp_path / "run").exists()

@@ -38,6 +38,7 @@ SHRINK: dict[str, tuple[dict[str, str], list[str]]] = {
     "mtnav report standard": ({"standard": str(ROOT / "tests" / "data" / "report_tiny.yaml"),
                                "GLOVE.hdf5": "glove.300d.txt"}, ["--out", "reports/tiny"]),
     "mtnav experiment list": ({}, []),
+    "mtnav config show": ({}, []),
 }
 
 

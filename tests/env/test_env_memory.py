@@ -5,7 +5,8 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from mtnav.env.memory import AgentMemory, MemoryConfig, cell_ahead
+from mtnav.env.memory import AgentMemory, cell_ahead
+from mtnav.config.task import MemoryConfig
 
 NO_BOX = np.zeros(4, np.float32)
 
@@ -100,12 +101,12 @@ def test_arrays_are_copies_and_bad_config_is_named():
     assert snap["tomg_count"].shape == () and int(snap["tomg_count"]) == 1
     m.observe(None, one([0, 0, 0, 0]), one(NO_BOX), [0.9], [False])
     assert int(snap["tomg_count"]) == 1 and not snap["tomg"][1].any()
-    with pytest.raises(ValueError, match="MemoryConfig.history_capacity"):
+    with pytest.raises(ValueError, match="memory.history_capacity"):
         MemoryConfig(history_capacity=-1)
 
 
 def test_history_is_sized_to_the_longest_episode_and_keeps_every_step():
-    from mtnav.env.config import TaskConfig
+    from mtnav.config.task import TaskConfig
 
     evaluating = TaskConfig(mode="eval")
     assert evaluating.resolved_memory.history_capacity == 201  # 200-step living-room episodes plus the start

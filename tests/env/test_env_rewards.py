@@ -6,7 +6,8 @@ import numpy as np
 import pytest
 
 from mtnav.constants import DONE, MOVE_AHEAD, ROTATE_LEFT
-from mtnav.env.rewards import RewardConfig, base_reward, meta_ability_terms, total_reward
+from mtnav.env.rewards import base_reward, meta_ability_terms, total_reward
+from mtnav.config.task import RewardConfig
 
 CFG = RewardConfig()
 

@@ -10,9 +10,9 @@ import pytest
 from gymnasium.utils.env_checker import check_env
 
 from mtnav.constants import CLASS_INDEX, DONE, LOOK_UP, MOVE_AHEAD, NUM_CLASSES, ROTATE_LEFT, ROTATE_RIGHT
-from mtnav.env.config import TaskConfig
+from mtnav.config.task import TaskConfig
 from mtnav.env.episodes import EpisodeSpec
-from mtnav.env.rewards import RewardConfig
+from mtnav.config.task import RewardConfig
 from mtnav.env.task import ObjectNavEnv
 from mtnav.testing.toy import BOWL, SINK, toy_scene, toy_state
 

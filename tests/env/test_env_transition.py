@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from mtnav.constants import DONE, LOOK_DOWN, LOOK_UP, MOVE_AHEAD, ROTATE_LEFT
-from mtnav.env.config import TaskConfig
+from mtnav.config.task import TaskConfig
 from mtnav.env.episodes import sample_training_episode
 from mtnav.env.scenes import SceneProvider
 from mtnav.env.task import ObjectNavEnv

@@ -7,7 +7,7 @@ import pytest
 from gymnasium.wrappers.vector import RecordEpisodeStatistics
 
 from mtnav.constants import DONE, MOVE_AHEAD, ROTATE_LEFT, ROTATE_RIGHT
-from mtnav.env.config import TaskConfig
+from mtnav.config.task import TaskConfig
 from mtnav.env.episodes import EpisodeSpec
 from mtnav.env.task import ObjectNavEnv
 from mtnav.testing.toy import BOWL, SINK, toy_scene, toy_state

@@ -19,7 +19,7 @@ from mtnav.offline.writer import dense_from_store, write_scene
 from mtnav.perception.features import scene_salt
 from mtnav.thinking.cells import CELLS, CellInput, CellTape, cell_key
 from mtnav.train.config import train_config
-from mtnav.train.envs import open_dataset, train_scenes, train_task
+from mtnav.train.envs import open_dataset, train_scenes
 from mtnav.train.run import train
 from offline_support import compact_for, small_scene, tables
 
@@ -65,7 +65,7 @@ def test_the_cells_are_the_dense_maps_step_for_step(test_dataset):
 
 def test_an_inactive_env_points_at_the_zero_row(test_dataset):
     """Evaluation envs left without an episode give a blank map: dense zeros, or the table's zero row."""
-    from mtnav.env.config import TaskConfig
+    from mtnav.config.task import TaskConfig
     from mtnav.evaluation.runner import load_eval_episodes
 
     ds = OfflineDataset(test_dataset)
@@ -216,7 +216,7 @@ def test_the_deferred_tape_gives_the_direct_gradient(pooled):
 def test_evaluation_on_cells_scores_as_on_maps(test_dataset):
     """A policy agent evaluated on 12 val episodes: with the maps as cells (what `mtnav eval` and validation use
     on compact data) every episode's actions and metrics are those of the dense run."""
-    from mtnav.env.config import TaskConfig
+    from mtnav.config.task import TaskConfig
     from mtnav.evaluation.policy_agent import PolicyAgent
     from mtnav.evaluation.runner import load_eval_episodes, run_episodes, use_cells
     from mtnav.models.presets import preset_config

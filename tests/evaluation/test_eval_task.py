@@ -31,14 +31,14 @@ def test_history_capacity_follows_the_checkpoint_unless_given(test_dataset, tmp_
     assert eval_task_config(ckpt).resolved_memory.history_capacity == 50
     assert eval_task_config(ckpt, {"history_capacity": 0}).resolved_memory.history_capacity == 201
     assert eval_task_config("random").resolved_memory.history_capacity == 201
-    with pytest.raises(ValueError, match="unknown evaluation task option"):
+    with pytest.raises(ValueError, match="unknown --task option .walls.; did you mean goals"):
         eval_task_config("random", {"walls": 1})
 
 
 def test_cli_task_option_is_checked(test_dataset, capsys):
     assert main(["eval", "--agent", "random", "--data", str(test_dataset), "--split", "val", "--episodes", "1",
                  "--task", "colisions=any"]) != 0
-    assert "--task 'colisions=any': want KEY=VALUE" in capsys.readouterr().err
+    assert "unknown --task option 'colisions'; did you mean collisions?" in capsys.readouterr().err
 
 
 def test_the_memories_come_from_the_checkpoint_and_the_metric_rules_do_not(test_dataset, tmp_path):

@@ -20,9 +20,9 @@ def test_overrides_are_typed() -> None:
     ("item", "message"),
     [
         ("lstm_hiden=128", "unknown model option 'lstm_hiden'"),
-        ("lstm_hidden=big", "'lstm_hidden' expects an integer, got 'big'"),
-        ("mtc=maybe", "'mtc' expects true or false"),
-        ("dropout=lots", "'dropout' expects a number"),
+        ("lstm_hidden=big", "'lstm_hidden': Value 'big' of type 'str' could not be converted to Integer"),
+        ("mtc=maybe", "'mtc': Value 'maybe' is not a valid bool"),
+        ("dropout=lots", "'dropout': Value 'lots' of type 'str' could not be converted to Float"),
         ("mtc", "key=value"),
     ],
 )

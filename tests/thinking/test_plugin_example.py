@@ -46,7 +46,8 @@ def test_the_plugin_s_reward_is_paid_inside_the_window_only(site, tmp_path):
 import numpy as np
 from mtnav.constants import MOVE_AHEAD, ROTATE_LEFT, ROTATE_RIGHT
 from mtnav.contracts import thinking_spec
-from mtnav.env.rewards import RewardConfig, total_reward
+from mtnav.env.rewards import total_reward
+from mtnav.config.task import RewardConfig
 spec = thinking_spec("turn")  # found through the entry point
 plain, turn = RewardConfig(), RewardConfig(extra=(("turn", -0.005),))
 args = lambda a: (a, 0, 0, 0, 0, 0, 0, 5, 5)

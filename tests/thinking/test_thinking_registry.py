@@ -107,7 +107,7 @@ def test_a_sixth_thinkings_options_are_model_options() -> None:
     with pytest.raises(ConfigError, match="'collision_test_channels' belongs to thinking 'collision_test', which thinkings"):
         preset_config("small", ["collision_test_channels=8"])
     assert "collision_test_channels" not in preset_config("small").to_dict()  # other models do not carry it
-    with pytest.raises(ConfigError, match="'collision_test_channels' expects an integer"):
+    with pytest.raises(ConfigError, match="'options.collision_test.collision_test_channels': Value 'wide' of type 'str' could not be converted to Integer"):
         preset_config("small", ["collision_test_channels=wide"])
 
 

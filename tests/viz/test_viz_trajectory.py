@@ -9,8 +9,8 @@ import numpy as np
 import pytest
 
 from mtnav.constants import ACTIONS
-from mtnav.env.config import TaskConfig
-from mtnav.env.rewards import RewardConfig
+from mtnav.config.task import TaskConfig
+from mtnav.config.task import RewardConfig
 from mtnav.env.scenes import SceneProvider
 from mtnav.env.vector import VectorObjectNavEnv
 from mtnav.evaluation.runner import load_eval_episodes, run_episodes

@@ -7,7 +7,6 @@ from collections import deque
 import numpy as np
 import pytest
 
-from mtnav.offline.graph import build_state_space
 from mtnav.perception.noise import NoiseModel
 from mtnav.perception.perceive import perceive
 from mtnav.world.grid_cells import cell_set

@@ -14,7 +14,6 @@ The fields below are what every model shares; each thinking's own options (``tam
 from __future__ import annotations
 
 import dataclasses
-import typing
 from collections.abc import Iterable, Mapping
 from dataclasses import dataclass, fields
 from typing import Any
@@ -23,7 +22,7 @@ from mtnav.contracts import (
     EGOCENTRIC_FRAMES, PAPER_THINKINGS, ZS_SPLITS, Option, option_owner, thinking_options, thinking_spec,
 )
 from mtnav.errors import OptionError
-from mtnav.options import typed_value
+from mtnav.options import Tree, dataclass_tree, parse_items
 
 AGENTS: tuple[str, ...] = ("thinking", "random")
 RMA_MODES: tuple[str, ...] = ("off", "early", "all")
@@ -253,39 +252,34 @@ def _choice(name: str, value: str, allowed: tuple[str, ...]) -> None:
         raise ConfigError(f"model option {name!r} is {value!r}; choose one of {', '.join(allowed)}")
 
 
-# ------------------------------------------------------------------------------------------- key=value parsing
-def option_types() -> dict[str, Any]:
-    """The type of every model option by name: the shared fields' annotations and the thinkings' options."""
-    types_ = {k: v for k, v in typing.get_type_hints(ModelConfig).items() if k != "options"}
-    types_.update({name: opt.kind for name, opt in _thinking_options().items()})
-    return types_
+# ------------------------------------------------------------------------------------------- the nested view
+def model_tree(cfg: ModelConfig) -> tuple[Tree, Tree]:
+    """(values, types) of ``cfg`` as a tree: the shared fields, then ``options.<thinking>.<option>`` for every
+    registered thinking (a thinking the model does not name shows its defaults, so that naming it and setting its
+    options can be one command)."""
+    values, kinds = dataclass_tree(cfg, skip=("options",))
+    values["options"], kinds["options"] = {}, {}
+    for name, opt in _thinking_options().items():
+        owner = option_owner(name)
+        values["options"].setdefault(owner, {})[name] = cfg._values.get(name, opt.default)
+        kinds["options"].setdefault(owner, {})[name] = opt.kind
+    return values, kinds
 
 
-def is_model_option(key: str) -> bool:
-    return key in option_types()
+def flat_options(tree: Mapping[str, Any]) -> dict[str, Any]:
+    """A model tree (or a part of one) as flat ``{option: value}`` (option names are unique across thinkings)."""
+    flat = {k: v for k, v in tree.items() if k != "options"}
+    for own in (tree.get("options") or {}).values():
+        flat.update(own)
+    return flat
 
 
-def parse_value(key: str, text: str) -> Any:
-    """Convert the text of ``key=text`` to the option's type; a wrong type is an error naming the option."""
-    types_ = option_types()
-    if key not in types_:
-        raise ConfigError(f"unknown model option {key!r}; known options: {', '.join(sorted(types_))}")
-    return typed_value(types_[key], text, f"model option {key!r}", ConfigError)
-
-
-def parse_overrides(items: Iterable[str] | Mapping[str, Any]) -> dict[str, Any]:
-    """``["lstm_hidden=128", "mtc=false"]`` (or a mapping of already-typed values) -> typed ``{key: value}``."""
-    if isinstance(items, Mapping):
-        out = {}
-        for key, value in items.items():
-            if not is_model_option(key):
-                parse_value(key, "")  # raises the unknown-option error
-            out[key] = parse_value(key, value) if isinstance(value, str) else value
-        return out
-    parsed: dict[str, Any] = {}
-    for item in items:
-        key, sep, value = item.partition("=")
-        if not sep or not key.strip():
-            raise ConfigError(f"model options are key=value, got {item!r}")
-        parsed[key.strip()] = parse_value(key.strip(), value)
-    return parsed
+def parse_overrides(items: Iterable[str] | Mapping[str, Any], base: ModelConfig | None = None) -> dict[str, Any]:
+    """``["lstm_hidden=128", "options.search.search_heads=4"]`` (or a mapping, typed or text) -> typed flat
+    ``{option: value}``, read against ``base``'s tree (default: the defaults); errors name the option."""
+    values, kinds = model_tree(base or ModelConfig())
+    try:
+        parsed = parse_items(values, kinds, items, "model option")
+    except OptionError as e:
+        raise ConfigError(str(e)) from None
+    return {path.rpartition(".")[2]: value for path, value in parsed.items()}

@@ -13,11 +13,12 @@ The Gymnasium id ``mtnav/ObjectNav-v0`` is registered by importing :mod:`mtnav.g
 """
 
 from mtnav.env.aggregate import aggregate, summarize
-from mtnav.env.config import TaskConfig
+from mtnav.config.task import TaskConfig
 from mtnav.env.episodes import EpisodeSpec
-from mtnav.env.memory import AgentMemory, MemoryConfig
+from mtnav.env.memory import AgentMemory
+from mtnav.config.task import MemoryConfig
 from mtnav.env.metrics import EpisodeRecord, episode_metrics
-from mtnav.env.rewards import RewardConfig
+from mtnav.config.task import RewardConfig
 from mtnav.env.task import ObjectNavEnv
 from mtnav.env.vector import VectorObjectNavEnv
 

@@ -13,49 +13,19 @@ first; the rest are zeros.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
 
 import numpy as np
 
 from mtnav.constants import GRID_SIZE, ROTATION_STEP
 from mtnav.contracts import (
-    CELL_WIDTH, DEFAULT_HISTORY_CAPACITY, OBSTACLE_CAPACITY, POSE_WIDTH, TOMG_CAPACITY, TOMG_THRESHOLD, TOMG_WIDTH,
+    CELL_WIDTH, POSE_WIDTH, TOMG_WIDTH,
 )
-from mtnav.errors import OptionError
+from mtnav.config.task import MemoryConfig
 
 _CELL_TOL = GRID_SIZE / 10  # two obstacle cells closer than this are the same cell
 
 # (dx, dz) of MoveAhead per rotation index (0, 45, ..., 315): 0 = +z, 90 = +x, diagonals move both.
 _AHEAD = GRID_SIZE * np.array([[0, 1], [1, 1], [1, 0], [1, -1], [0, -1], [-1, -1], [-1, 0], [-1, 1]], np.float32)
-
-
-@dataclass(frozen=True)
-class MemoryConfig:
-    """Capacities and the TOMG threshold; the defaults are the paper's (27 TOMG nodes, confidence > 0.4).
-
-    ``history_capacity`` 0 means "every step of the longest episode": the task config resolves it (201 for the
-    field's 200-step living-room episodes), as the paper's exploration memory keeps every visited node; standing
-    alone (without a task config) it is :data:`DEFAULT_HISTORY_CAPACITY`. A positive value is a FIFO of that size
-    (100 was this project's earlier default).
-    """
-
-    tomg_capacity: int = TOMG_CAPACITY
-    tomg_threshold: float = TOMG_THRESHOLD
-    history_capacity: int = 0
-    obstacle_capacity: int = OBSTACLE_CAPACITY
-
-    def __post_init__(self) -> None:
-        for name in ("tomg_capacity", "obstacle_capacity"):
-            if int(getattr(self, name)) < 1:
-                raise OptionError(f"MemoryConfig.{name} must be >= 1, got {getattr(self, name)}")
-        if int(self.history_capacity) < 0:
-            raise OptionError(f"MemoryConfig.history_capacity must be >= 1, or 0 for the longest episode, got "
-                             f"{self.history_capacity}")
-
-    @property
-    def history_rows(self) -> int:
-        """The exploration memory's rows: ``history_capacity``, or the default when it is left to the task (0)."""
-        return self.history_capacity or DEFAULT_HISTORY_CAPACITY
 
 
 def cell_ahead(pose: np.ndarray) -> np.ndarray:

@@ -17,7 +17,7 @@ R_MA, from the transition (s_t, a_t, s_{t+1}):
 - R_e ``exploration`` (−0.01): a_t moved the agent into a state already visited in this episode (a collision or a
   Done does not move it, so it is never a repetition);
 - R_o ``obstacle`` (−0.01): a_t collided with an obstacle. Which failed actions count is the task's
-  ``collisions`` option (:class:`~mtnav.env.config.TaskConfig`): a failed MoveAhead (the paper's "collides with an
+  ``collisions`` option (:class:`~mtnav.config.task.TaskConfig`): a failed MoveAhead (the paper's "collides with an
   obstacle", the default), or any failed move, a LookUp at the top or LookDown at the bottom horizon included.
 
 The terms apply to every step, the final Done included (a Done neither moves nor collides, so only R_s can pay
@@ -32,60 +32,9 @@ path) and numpy arrays (the vector env) alike and give the same numbers.
 
 from __future__ import annotations
 
-from dataclasses import asdict, dataclass
-from typing import Any
-
 from mtnav.constants import MOVE_AHEAD
 from mtnav.contracts.plugins import Transition, reward_term
-from mtnav.errors import OptionError
-
-PAPER_META_ABILITY_EPISODES = 200_000  # the paper's C
-PAPER_TRAINING_EPISODES = 3_000_000
-SEARCH_REWARDS: tuple[str, ...] = ("correct", "detected")
-
-
-@dataclass(frozen=True)
-class RewardConfig:
-    """The reward's terms and schedule; defaults are the paper's values."""
-
-    step: float = -0.01
-    move_ahead: float = 0.01
-    move_ahead_on_collision: bool = True
-    success: float = 5.0
-    search: float = 0.01
-    navigation: float = 0.01
-    exploration: float = -0.01
-    obstacle: float = -0.01
-    meta_ability_episodes: int | None = PAPER_META_ABILITY_EPISODES
-    search_reward: str = "correct"  # correct: detected and visible | detected: any detection above the threshold
-    extra: tuple[tuple[str, float], ...] = ()  # plug-in R_MA terms paid: (registered name, weight)
-
-    def __post_init__(self) -> None:
-        if self.search_reward not in SEARCH_REWARDS:
-            raise OptionError(f"RewardConfig.search_reward must be one of {SEARCH_REWARDS}, got {self.search_reward!r}")
-        if self.meta_ability_episodes is not None and self.meta_ability_episodes < 0:
-            raise OptionError("RewardConfig.meta_ability_episodes must be >= 0 or None, "
-                             f"got {self.meta_ability_episodes}")
-
-    def meta_ability_active(self, training_episode: int) -> bool:
-        """Whether R_MA is paid in the ``training_episode``-th (0-based) training episode."""
-        return self.meta_ability_episodes is None or training_episode < self.meta_ability_episodes
-
-    @classmethod
-    def from_dict(cls, d: dict[str, Any]) -> "RewardConfig":
-        """Build from a config mapping, naming any key that is not a reward option."""
-        known = set(cls.__dataclass_fields__)
-        unknown = sorted(set(d) - known)
-        if unknown:
-            raise OptionError(f"unknown reward option(s) {', '.join(unknown)}: choose from {', '.join(sorted(known))}")
-        d = dict(d)
-        if "extra" in d:  # JSON gives lists
-            d["extra"] = tuple((str(n), float(w)) for n, w in d["extra"])
-        return cls(**d)
-
-    def to_dict(self) -> dict[str, Any]:
-        return asdict(self)
-
+from mtnav.config.task import RewardConfig
 
 def base_reward(cfg: RewardConfig, action, hit, success):
     """R_B of one transition (or a batch): step penalty, MoveAhead bonus, success replacing both.

@@ -10,7 +10,7 @@ from gymnasium import spaces
 
 from mtnav.constants import HORIZONS, NUM_ACTIONS, NUM_CLASSES, ROTATIONS
 from mtnav.contracts import CELL_WIDTH, GRID, OBJECTS_SHAPE, POSE_WIDTH, RESNET_SHAPE, TOMG_WIDTH
-from mtnav.env.memory import MemoryConfig
+from mtnav.config.task import MemoryConfig
 
 _BIG = float(np.finfo(np.float32).max)  # features and positions are unbounded; finite bounds keep checkers quiet
 

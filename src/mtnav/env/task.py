@@ -19,14 +19,14 @@ from typing import Any
 import gymnasium as gym
 import numpy as np
 
-from mtnav.constants import DONE, MOVE_AHEAD, NUM_ACTIONS, TARGET_CLASSES
+from mtnav.constants import DONE, NUM_ACTIONS, TARGET_CLASSES
 from mtnav.contracts import BOX_COLUMNS, CONFIDENCE_COLUMN, OBJECTS_SHAPE, TARGET_INDICATOR_COLUMN
-from mtnav.env.config import TaskConfig
+from mtnav.config.task import TaskConfig
 from mtnav.env.embeddings import embedding_table
 from mtnav.env.episodes import EpisodeSpec, check_episode, sample_training_episode
 from mtnav.env.memory import AgentMemory
 from mtnav.env.metrics import NEVER, EpisodeRecord, episode_metrics
-from mtnav.env.rewards import total_reward
+from mtnav.env.protocol import episode_record, outcome, seen_at_start
 from mtnav.env.scenes import SceneProvider, TaskScene
 from mtnav.env.spaces import action_space, observation_space
 from mtnav.env.transition import transition
@@ -149,7 +149,7 @@ class ObjectNavEnv(gym.Env):
         obs, box, conf, pose = self._observe(spec.start, True)
         self.memory.reset_one(0, pose, box, conf)
         obs.update(self.memory.arrays(0))
-        if self._seen(spec.start, conf):
+        if seen_at_start(self.config, conf, bool(self._vis_col[spec.start])):
             self._first_seen = 0
         self._t0 = time.perf_counter()
         return obs, self._info(False, False)
@@ -161,28 +161,24 @@ class ObjectNavEnv(gym.Env):
         s = self._state
         nxt, failed, done_ok = transition(self._succ, self._scene.class_visible, s, a, self._target)
         ns, collided, success = int(nxt), bool(failed), bool(done_ok)
-        moved = a != DONE and not collided
-        revisit = moved and ns in self._visited
-        hit = self.config.obstacle_hits(a, collided)
-        self._visited.add(ns)
         obs, box, conf, pose = self._observe(ns, not collided)
-        self.memory.observe_one(0, pose, box, conf, collided and a == MOVE_AHEAD)
-        obs.update(self.memory.arrays(0))
         located = self._first_seen != NEVER
-        detected = bool(conf > self.config.seen_threshold)  # Python scalars keep the reward arithmetic cheap
         t = len(self._actions) + 1
-        if not located and (detected or self._vis_col[ns]):
+        dist = self._dist_row  # the confidence stays float32, compared as the vector env compares it
+        out = outcome(self.config, self._meta, a, collided, success, ns in self._visited, conf,
+                      bool(self._vis_col[ns]), located, int(dist[s]), int(dist[ns]), t, self._max_steps)
+        self._visited.add(ns)
+        self.memory.observe_one(0, pose, box, conf, out.bump)
+        obs.update(self.memory.arrays(0))
+        if not located and out.seen:
             self._first_seen = t
-        dist = self._dist_row
-        reward = float(total_reward(self.config.rewards, self._meta, a, hit, success, revisit, detected,
-                                    bool(self._vis_col[ns]), located, int(dist[s]), int(dist[ns])))
+        reward = float(out.reward)
         self._reward_sum += reward
         self._actions.append(a)
         self._states.append(ns)
         self._collided.append(collided)
         self._state = ns
-        terminated = a == DONE
-        truncated = not terminated and t >= self._max_steps
+        terminated, truncated = a == DONE, bool(out.truncated)
         info = self._info(collided, success)
         if terminated or truncated:
             self._done = True
@@ -209,9 +205,6 @@ class ObjectNavEnv(gym.Env):
         row = objects[self._target]
         return obs, row[BOX_COLUMNS], row[CONFIDENCE_COLUMN], pose  # conf stays float32, as batched
 
-    def _seen(self, state: int, conf: float) -> bool:
-        return conf > self.config.seen_threshold or bool(self._vis_col[state])
-
     def _info(self, collided: bool, success: bool) -> dict[str, Any]:
         """Privileged facts for metrics and logging only; none of it is in the observation."""
         return {"scene": self._spec.scene, "episode_id": self._spec.episode_id, "state": self._state,
@@ -220,13 +213,9 @@ class ObjectNavEnv(gym.Env):
 
     def record(self, success: bool) -> EpisodeRecord:
         """The current episode's record (used when it ends)."""
-        fs = self._first_seen
-        return EpisodeRecord(
-            scene=self._spec.scene, room_type=self._scene.room_type, target=TARGET_CLASSES[self._target],
-            actions=np.array(self._actions), states=np.array(self._states), collided=np.array(self._collided),
-            success=success, best_length=int(self._dist_row[self._spec.start]), first_seen=fs,
-            nav_best_length=int(self._dist_row[self._states[fs]]) if fs != NEVER else NEVER,
-            reward=self._reward_sum, wall_time=time.perf_counter() - self._t0, episode_id=self._spec.episode_id)
+        return episode_record(self._scene, self._target, self._spec.start, np.array(self._actions),
+                              np.array(self._states), np.array(self._collided), success, self._first_seen,
+                              self._reward_sum, time.perf_counter() - self._t0, self._spec.episode_id)
 
     def optimal_action(self) -> int:
         """The oracle's action (privileged; for baselines only): Done when visible, else a shortest-path move."""

@@ -34,18 +34,18 @@ from gymnasium.utils import seeding
 from gymnasium.vector import AutoresetMode, VectorEnv
 from gymnasium.vector.utils import batch_space
 
-from mtnav.constants import DONE, MOVE_AHEAD, NUM_ACTIONS, TARGET_CLASSES
+from mtnav.constants import DONE, NUM_ACTIONS
 from mtnav.contracts import (
     BOX_COLUMNS, CONFIDENCE_COLUMN, EPISODE_FLOATS, OBJECTS_SHAPE, RESNET_SHAPE, TARGET_INDICATOR_COLUMN,
 )
 from mtnav.env.bank import SceneBank, empty_maps_like
-from mtnav.env.config import TaskConfig
+from mtnav.config.task import TaskConfig
 from mtnav.env.embeddings import embedding_table
 from mtnav.env.episodes import EpisodeSpec, check_episode, sample_training_episode
 from mtnav.env.memory import AgentMemory
 from mtnav.contracts.plugins import episode_metrics as plugin_metrics
 from mtnav.env.metrics import NEVER, EpisodeRecord, episode_metrics
-from mtnav.env.rewards import total_reward
+from mtnav.env.protocol import episode_record, outcome, seen_at_start
 from mtnav.env.scenes import SceneProvider
 from mtnav.env.spaces import action_space, observation_space
 from mtnav.env.transition import transition
@@ -242,12 +242,11 @@ class VectorObjectNavEnv(VectorEnv):
         ns, failed, done_ok = transition(self.bank.succ, self.bank.class_visible, s, a, self.target)
         ns = np.where(act, ns, s)  # an inactive env stays put
         is_done = (a == DONE) & act
-        moved = act & ~is_done
         collided = failed & act
         success = done_ok & act
         local = ns - self.bank.offsets[self.scene]
         rows = np.arange(self.num_envs)
-        revisit = moved & ~collided & (self._visited[rows, local] == self._uid)
+        was_visited = self._visited[rows, local] == self._uid
         self._visited[rows[act], local[act]] = self._uid[act]
         col = np.minimum(self.t, self._actions.shape[1] - 1)
         self._actions[rows[act], col[act]] = a[act]
@@ -258,25 +257,21 @@ class VectorObjectNavEnv(VectorEnv):
 
         image, objects = self._expand(ns, act)
         conf = objects[rows, self.target, CONFIDENCE_COLUMN]
-        detected = conf > self.config.seen_threshold
-        visible = self.bank.class_visible[ns, self.target]
-        seen = detected | visible
         located = self.first_seen != NEVER
-        newly = act & ~located & seen
-        self.first_seen[newly] = self.t[newly]
-        d0 = self.bank.dist[self.target, s].astype(np.int64)
         d1 = self.bank.dist[self.target, ns].astype(np.int64)
-        hit = self.config.obstacle_hits(a, collided)
-        reward = total_reward(self.config.rewards, self.meta, a, hit, success, revisit, detected, visible, located,
-                              d0, d1)
-        reward = np.where(act, reward, 0.0).astype(np.float64)
+        out = outcome(self.config, self.meta, a, collided, success, was_visited, conf,
+                      self.bank.class_visible[ns, self.target], located,
+                      self.bank.dist[self.target, s].astype(np.int64), d1, self.t, self.max_steps)
+        newly = act & ~located & out.seen
+        self.first_seen[newly] = self.t[newly]
+        reward = np.where(act, out.reward, 0.0).astype(np.float64)
         self.reward_sum += reward
         pose = self.bank.poses[ns] - self.origin
         self.memory.observe(act, pose[act], objects[rows[act], self.target[act], BOX_COLUMNS], conf[act],
-                            (collided & (a == MOVE_AHEAD))[act])
+                            out.bump[act])
 
         terminated = is_done
-        truncated = act & ~terminated & (self.t >= self.max_steps)
+        truncated = act & out.truncated
         ended = terminated | truncated
         now = time.perf_counter()
         self.wall[act] += (now - self._tick) / max(int(act.sum()), 1)
@@ -346,7 +341,7 @@ class VectorObjectNavEnv(VectorEnv):
         pose = self.bank.poses[states] - self.origin[reset_rows]
         lr = reset_rows[live]
         self.memory.reset(lr, pose[live], objects[np.flatnonzero(live), tgt[live], BOX_COLUMNS], conf[live])
-        seen = (conf > self.config.seen_threshold) | self.bank.class_visible[states, tgt]
+        seen = seen_at_start(self.config, conf, self.bank.class_visible[states, tgt])
         self.first_seen[lr[seen[live]]] = 0
         return self._assemble(image, objects, pose, last_ok, reset_rows)
 
@@ -393,17 +388,11 @@ class VectorObjectNavEnv(VectorEnv):
 
     def record(self, i: int, success: bool) -> EpisodeRecord:
         """The record of env ``i``'s current episode (scored when it ends)."""
-        spec = self._specs[i]
-        k, c, n = int(self.scene[i]), int(self.target[i]), int(self.t[i])
-        scene = self.bank.scenes[k]
-        states = self._states[i, :n + 1].copy()
-        fs = int(self.first_seen[i])
-        return EpisodeRecord(
-            scene=scene.name, room_type=scene.room_type, target=TARGET_CLASSES[c], actions=self._actions[i, :n].copy(),
-            states=states, collided=self._collided[i, :n].copy(), success=success,
-            best_length=int(scene.dist[c, spec.start]), first_seen=fs,
-            nav_best_length=int(scene.dist[c, states[fs]]) if fs != NEVER else NEVER,
-            reward=float(self.reward_sum[i]), wall_time=float(self.wall[i]), episode_id=spec.episode_id)
+        spec, n = self._specs[i], int(self.t[i])
+        return episode_record(self.bank.scenes[int(self.scene[i])], int(self.target[i]), spec.start,
+                              self._actions[i, :n].copy(), self._states[i, :n + 1].copy(),
+                              self._collided[i, :n].copy(), success, int(self.first_seen[i]),
+                              float(self.reward_sum[i]), float(self.wall[i]), spec.episode_id)
 
     def optimal_actions(self) -> np.ndarray:
         """The oracle's actions (privileged; for baselines only); 0 for inactive envs."""

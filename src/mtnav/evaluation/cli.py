@@ -6,8 +6,9 @@ import argparse
 
 from mtnav.errors import OptionError
 from mtnav.evaluation.results import format_table
-from mtnav.evaluation.runner import DEFAULT_NUM_ENVS, EVAL_TASK_OPTIONS, evaluate
+from mtnav.evaluation.runner import DEFAULT_NUM_ENVS, evaluate
 from mtnav.offline.episodes import EPISODE_SPLITS
+from mtnav.options import unique_keys
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -30,25 +31,11 @@ def register(sub: argparse._SubParsersAction) -> None:
                    help="torch threads for a checkpoint's forward passes (default 0: the cores other processes "
                         "leave free)")
     p.add_argument("--task", action="append", default=[], metavar="KEY=VALUE",
-                   help="evaluation task option, repeatable: collisions=move_ahead|any (what CP counts), "
-                        "seen_threshold=C (the 'navigate to' phase), the memories history_capacity=N, "
-                        "obstacle_capacity=N, tomg_threshold=C (default: the checkpoint's), "
-                        "move_ahead_on_collision=BOOL, search_reward=correct|detected")
+                   help="evaluation task option, repeatable: any option of a run's `task` section (`mtnav config "
+                        "show`), by path or name: collisions=move_ahead|any (what CP counts), seen_threshold=C (the "
+                        "'navigate to' phase), the memories history_capacity=N, obstacle_capacity=N, "
+                        "tomg_threshold=C (default: the checkpoint's), max_steps_eval=N, ...")
     p.set_defaults(func=run)
-
-
-def parse_task_options(items: list[str]) -> dict:
-    """``["collisions=any", "history_capacity=100"]`` -> typed options; errors name the option."""
-    from mtnav.options import typed_value, unique_keys
-
-    unique_keys(items, "--task")
-    out = {}
-    for item in items:
-        key, sep, value = item.partition("=")
-        if not sep or key not in EVAL_TASK_OPTIONS:
-            raise OptionError(f"--task {item!r}: want KEY=VALUE with KEY one of {', '.join(EVAL_TASK_OPTIONS)}")
-        out[key] = typed_value(EVAL_TASK_OPTIONS[key], value, f"--task {key}", OptionError)
-    return out
 
 
 def run(args: argparse.Namespace) -> int:
@@ -58,6 +45,7 @@ def run(args: argparse.Namespace) -> int:
         raise OptionError(f"--seed must be >= 0, got {args.seed}")
     if args.threads < 0:
         raise OptionError(f"--threads must be >= 0, got {args.threads}")
+    unique_keys(args.task, "--task option")
     if args.agent not in ("random", "oracle"):  # a checkpoint: torch's threads matter
         import torch
 
@@ -66,7 +54,7 @@ def run(args: argparse.Namespace) -> int:
         torch.set_num_threads(args.threads or free_cores())
     results = evaluate(args.data, agent=args.agent, split=args.split, episodes=args.episodes, out=args.out,
                        seed=args.seed, num_envs=args.num_envs, record=args.record,
-                       task=parse_task_options(args.task))
+                       task=args.task)
     print(f"{results['agent']} on {results['split']}: {results['evaluated']} episodes "
           f"in {results['wall_time_s']:.1f} s")
     print(format_table(results))

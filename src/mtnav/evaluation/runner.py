@@ -20,6 +20,7 @@ import time
 import warnings
 from collections import Counter
 from pathlib import Path
+from collections.abc import Iterable, Mapping
 from typing import Any
 
 import numpy as np
@@ -27,10 +28,8 @@ import numpy as np
 from mtnav.constants import TARGET_CLASSES
 from mtnav.contracts import CONFIDENCE_COLUMN
 from mtnav.env.aggregate import aggregate
-from mtnav.env.config import TaskConfig
+from mtnav.config.task import MemoryConfig, RewardConfig, TaskConfig, with_items
 from mtnav.env.episodes import EpisodeSpec, spec_from_episode
-from mtnav.env.memory import MemoryConfig
-from mtnav.env.rewards import RewardConfig
 from mtnav.env.scenes import SceneProvider
 from mtnav.env.transition import transition
 from mtnav.env.vector import VectorObjectNavEnv
@@ -232,56 +231,47 @@ def select_episodes(specs: list[EpisodeSpec], episode_ids: list[str], split: str
     return [by_id[e] for e in episode_ids]
 
 
-EVAL_TASK_OPTIONS: dict[str, type] = {"collisions": str, "seen_threshold": float, "history_capacity": int,
-                                      "obstacle_capacity": int, "tomg_threshold": float,
-                                      "move_ahead_on_collision": bool, "search_reward": str}
-MEMORY_OPTIONS = ("history_capacity", "obstacle_capacity", "tomg_threshold")  # part of the agent: a checkpoint's own
-REWARD_OPTIONS = ("move_ahead_on_collision", "search_reward")
+MEMORY_OPTIONS = tuple(MemoryConfig.__dataclass_fields__)  # part of the agent: a checkpoint's own
 
 
-def eval_task_config(agent: str, options: dict[str, Any] | None = None) -> TaskConfig:
-    """The evaluation task: the paper's rules, R_B only, with ``options`` (``EVAL_TASK_OPTIONS``) applied.
+def eval_task_config(agent: str, options: Iterable[str] | Mapping[str, Any] | None = None) -> TaskConfig:
+    """The evaluation task: the paper's rules, R_B only, with ``options`` applied (``key=value`` items or a
+    mapping; any option of the ``task`` section of a run's configuration, by path or unique name).
 
     The memories are part of the agent: a checkpoint trained with another ``history_capacity``,
     ``obstacle_capacity`` or ``tomg_threshold`` is evaluated with the same unless ``options`` says otherwise (the
     metric rules, ``collisions`` and ``seen_threshold``, never come from a checkpoint, so that every model of a
     comparison is scored alike).
     """
-    options = dict(options or {})
-    unknown = sorted(set(options) - set(EVAL_TASK_OPTIONS))
-    if unknown:
-        raise OptionError(f"unknown evaluation task option(s) {', '.join(unknown)}: choose from "
-                         f"{', '.join(EVAL_TASK_OPTIONS)}")
-    memory = {**_trained_memory(agent), **{k: options.pop(k) for k in MEMORY_OPTIONS if k in options}}
-    rewards = RewardConfig(meta_ability_episodes=0, **{k: options.pop(k) for k in REWARD_OPTIONS if k in options})
-    return TaskConfig(mode="eval", rewards=rewards, memory=MemoryConfig(**memory), **options)
+    base = TaskConfig(mode="eval", rewards=RewardConfig(meta_ability_episodes=0), memory=_trained_memory(agent))
+    return with_items(base, options or (), "--task option")
 
 
-def _trained_memory(agent: str) -> dict[str, Any]:
-    """The memory options a checkpoint was trained with (none for anything else, or a checkpoint older than them)."""
+def _trained_memory(agent: str) -> MemoryConfig:
+    """The memories a checkpoint was trained with (the defaults for anything else); a checkpoint stored before the
+    task was nested keeps them flat in its training config."""
     if agent in ("random", "oracle") or not Path(agent).is_file():
-        return {}
+        return MemoryConfig()
     from mtnav.evaluation.checkpoints import read_payload
 
     train = (read_payload(Path(agent)).get("extra") or {}).get("train_config") or {}
-    out = {}
-    for key in MEMORY_OPTIONS:
-        value = train.get(key)
-        kind = EVAL_TASK_OPTIONS[key]
-        if isinstance(value, (int, float)) and not isinstance(value, bool) and value >= 0:
-            out[key] = kind(value)
-    return out
+    nested = (train.get("task") or {}).get("memory") or {}
+    stored = {k: v for k, v in {**train, **nested}.items() if k in MEMORY_OPTIONS}
+    try:
+        return with_items(TaskConfig(), {f"memory.{k}": v for k, v in stored.items()}, "stored memory option").memory
+    except OptionError as e:
+        raise OptionError(f"{agent}: {e}") from None
 
 
 def evaluate(data: str | Path, agent: str = "random", split: str = "val", episodes: int | None = None,
              out: str | Path | None = None, seed: int = 0, num_envs: int = DEFAULT_NUM_ENVS,
              config: TaskConfig | None = None, record: bool = False,
-             episode_ids: list[str] | None = None, task: dict[str, Any] | None = None) -> dict:
+             episode_ids: list[str] | None = None, task: Iterable[str] | Mapping[str, Any] | None = None) -> dict:
     """Evaluate ``agent`` (``random``, ``oracle`` or a checkpoint path) on a split; write ``out`` if given.
 
     ``record``: store each episode's per-step data (``"steps"``, see :class:`StepRecorder`); ``episode_ids``:
     run only these episodes of the split (ids ``room/index``, e.g. ``kitchen/3``); ``task``: evaluation task
-    options (:func:`eval_task_config`), or ``config`` the whole task.
+    options (:func:`eval_task_config`: ``key=value`` items or a mapping), or ``config`` the whole task.
     """
     t0 = time.perf_counter()
     dataset = OfflineDataset(data)

@@ -46,9 +46,8 @@ def run_list(args: argparse.Namespace) -> int:
 def run_show(args: argparse.Namespace) -> int:
     from pathlib import Path
 
-    import yaml
-
     from mtnav.experiments.runner import train_config_for
+    from mtnav.train.config import show_config
     from mtnav.experiments.spec import load_budget, load_experiment
 
     exp, budget = load_experiment(args.name), load_budget(args.budget)
@@ -57,7 +56,7 @@ def run_show(args: argparse.Namespace) -> int:
     if exp.trains:
         cfg = train_config_for(exp, budget, 0, Path("reports") / budget.name, embeddings="GLOVE_OR_MINILM")
         print(f"\n# training config under report preset {budget.name!r} (seed 0)")
-        print(yaml.safe_dump({"train": cfg.to_dict(), "model": cfg.model_config().to_dict()}, sort_keys=False).rstrip())
+        print(show_config(cfg).rstrip())
     return 0
 
 

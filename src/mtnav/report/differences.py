@@ -37,12 +37,16 @@ def default_of(option: str) -> Any:
 
         return getattr(preset_config("mt"), name)
     if scope in ("paper", "quick", "train"):
-        from mtnav.train.config import TrainConfig, train_config
+        from mtnav.options import flat
+        from mtnav.train.config import TrainConfig, run_tree, train_config
 
         cfg = TrainConfig(total_steps=1) if scope == "train" else train_config(scope)
-        return getattr(cfg.model_config() if name in ("dropout", "rma_episodes") else cfg, name)
+        found = [v for path, v in flat(run_tree(cfg)[0]).items() if path.rpartition(".")[2] == name]
+        if len(found) != 1:
+            raise KeyError(f"differences: {option!r} names {len(found)} options of the run config")
+        return found[0]
     if scope in ("task", "rewards", "memory"):
-        from mtnav.env.config import TaskConfig
+        from mtnav.config.task import TaskConfig
 
         task = TaskConfig()
         return getattr({"task": task, "rewards": task.rewards, "memory": task.memory}[scope], name)

@@ -28,9 +28,20 @@ def register(sub: argparse._SubParsersAction) -> None:
                         "plateau (default: 1)")
     p.set_defaults(func=run)
 
+    c = sub.add_parser("config", help="show a run's whole configuration (train, task, model) before training it",
+                       description="Print the nested configuration `mtnav train PRESET key=value ...` would train "
+                                   "(or a run folder's own) as YAML: every option by its path; any leaf may be set "
+                                   "as path=value, or by its name alone where that is unique.")
+    show = c.add_subparsers(dest="config_command", metavar="ACTION", required=True).add_parser(
+        "show", help="print the configuration as YAML")
+    show.add_argument("preset", metavar="PRESET|RUN_DIR",
+                      help=f"training preset ({', '.join(train_preset_names())}), a model preset, or a run folder")
+    show.add_argument("overrides", nargs="*", metavar="key=value", help="options, as for `mtnav train`")
+    show.set_defaults(func=run_show)
+
 
 def run(args: argparse.Namespace) -> int:
-    from mtnav.train.config import TrainConfigError, split_overrides, train_config
+    from mtnav.train.config import TrainConfigError, item_fields, train_config
     from mtnav.train.launch import launch_ranks, tie_rank_to_launcher
     from mtnav.train.run import train
 
@@ -43,10 +54,8 @@ def run(args: argparse.Namespace) -> int:
             raise TrainConfigError("--procs is for the batched trainers (a2c, ppo); trainer=a3c has its own "
                                    "worker processes (workers=N)")
         return launch_ranks(args.procs, args.preset, args.overrides, args.run_dir, args.resume)
-    changed, model_changes = split_overrides(args.overrides)
-    if model_changes:  # on --resume, a model option that differs from the run's is refused
-        changed["model_overrides"] = cfg.model_overrides
-    result = train(cfg, args.run_dir, resume=args.resume, changed=changed)
+    # on --resume, an option that differs from the run's is refused unless a resumed run may change it
+    result = train(cfg, args.run_dir, resume=args.resume, changed=item_fields(cfg, args.overrides))
     if int(os.environ.get("RANK", "0")) != 0:  # under torchrun rank 0 alone validates, writes and reports
         return 0
     val = result.get("val") or {}
@@ -55,6 +64,20 @@ def run(args: argparse.Namespace) -> int:
           f"{100 * (val.get('spl') or 0):.1f}; checkpoint {result['checkpoint']}")
     keys = ("steps", "episodes", "seconds", "compile_s", "checkpoint", "run_dir")
     print(json.dumps({k: result[k] for k in keys if k in result}))
+    return 0
+
+
+def run_show(args: argparse.Namespace) -> int:
+    from pathlib import Path
+
+    from mtnav.train.config import read_config, show_config, train_config, with_items
+
+    folder = Path(args.preset)
+    if (folder / "config.yaml").is_file():
+        cfg = with_items(read_config(folder / "config.yaml"), args.overrides)
+    else:
+        cfg = train_config(args.preset, args.overrides)
+    print(show_config(cfg).rstrip())
     return 0
 
 

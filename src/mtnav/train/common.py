@@ -9,6 +9,7 @@ Run folder: ``runs/<name>/<time>/{checkpoints,tb,metrics,config.yaml}``. TensorB
 from __future__ import annotations
 
 import copy
+import dataclasses
 import json
 import math
 import os
@@ -24,7 +25,6 @@ from torch import nn
 from mtnav.contracts import META_METRICS
 from mtnav.contracts.plugins import episode_metrics as plugin_metrics
 from mtnav.errors import DataError, MissingFileError, MtnavError
-from mtnav.env.rewards import RewardConfig
 from mtnav.env.scenes import SceneProvider
 from mtnav.env.vector import VectorObjectNavEnv
 from mtnav.fileio import append_text, atomic_write_text, naming_full_disk
@@ -247,7 +247,7 @@ class Validator:
         if model.zero_shot:
             specs, self.account["unseen_left_out"] = seen_class_episodes(specs, model.zs_split)
         self.specs = specs
-        task = cfg.task_config("eval", RewardConfig(meta_ability_episodes=0))
+        task = cfg.task_config("eval", dataclasses.replace(cfg.task.rewards, meta_ability_episodes=0))
         # maps as cells where the scenes allow it: the policy agent reads them without forming the maps
         self.env = VectorObjectNavEnv(provider, min(cfg.val_envs, len(specs)), config=task, episodes=specs,
                                       cells=None)

@@ -1,12 +1,16 @@
 """The training config: one typed, frozen dataclass, the ``paper`` and ``quick`` presets, and ``key=value``.
 
-A run is described by a :class:`TrainConfig` (the trainer and its hyper-parameters) plus the model preset and its
-overrides, which build a :class:`~mtnav.config.model.ModelConfig`. Both are written to the run's ``config.yaml``
-so that a run folder alone says how it was trained, and ``--resume`` rebuilds exactly that run.
+A run is described by a :class:`TrainConfig`: the trainer and its hyper-parameters, the task it trains
+(:class:`~mtnav.config.task.TaskConfig`) and the model preset with its overrides, which build a
+:class:`~mtnav.config.model.ModelConfig`. Shown whole (:func:`run_tree`, ``mtnav config show``) it is one nested
+configuration of three sections, ``train``, ``task`` (``rewards``, ``memory``) and ``model`` (``options.<thinking>``);
+that is what the run's ``config.yaml`` holds, so a run folder alone says how it was trained and ``--resume``
+rebuilds exactly that run.
 
-``key=value`` items are routed by name: a training key sets the :class:`TrainConfig`, any other key must be a
-model option and goes into ``model_overrides``. Values are converted to the field's type; an unknown key or a
-value of the wrong type is a :class:`TrainConfigError` naming it.
+``key=value`` items (:func:`with_items`) name a leaf by its path (``task.rewards.success=10``) or by its name alone
+where that is unique (``lr=3e-4``, ``collisions=any``, ``lstm_hidden=64``); OmegaConf types them
+(:mod:`mtnav.options`) and the dataclasses check their rules, so an unknown key or a bad value is a
+:class:`TrainConfigError` naming it.
 """
 
 from __future__ import annotations
@@ -16,18 +20,15 @@ import typing
 from collections.abc import Iterable, Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import TYPE_CHECKING, Any
+from typing import Any
 
-from mtnav.errors import MissingFileError
-from mtnav.config.model import ConfigError, ModelConfig, is_model_option, parse_value
-from mtnav.contracts import OBSTACLE_CAPACITY, TOMG_THRESHOLD
-from mtnav.options import typed_value
-from mtnav.train.stopping import PlateauRule
+from mtnav.config.model import ConfigError, ModelConfig, flat_options, model_tree, parse_overrides
+from mtnav.config.task import PROGRAM_SET, RewardConfig, TaskConfig, task_tree
+from mtnav.config.task import with_items as task_with_items
+from mtnav.errors import MissingFileError, OptionError
 from mtnav.models.presets import preset_config
-
-if TYPE_CHECKING:  # imported where a task is built: the CLI reads this module without loading the env
-    from mtnav.env.config import TaskConfig
-    from mtnav.env.rewards import RewardConfig
+from mtnav.options import Tree, flat, parse_items
+from mtnav.train.stopping import PlateauRule
 
 TRAINERS: tuple[str, ...] = ("a2c", "ppo", "a3c")
 DEVICES: tuple[str, ...] = ("auto", "cpu", "cuda")
@@ -57,15 +58,8 @@ class TrainConfig:
     plateau_window: int = 0  # environment steps; 0 = off (the run trains to its cap, total_steps)
     plateau_delta: float = 2.0  # SR points
     min_steps: int = 0  # never stop by the rule before this
-    # the task (the paper's rules by default; each alternative is this project's earlier behaviour)
-    collisions: str = "move_ahead"  # what CP and R_o count: failed MoveAheads | any failed action
-    move_ahead_on_collision: bool = True  # the MoveAhead bonus also for a MoveAhead that bumps (paper: "outputs")
-    search_reward: str = "correct"  # R_s for a detection of a visible target | for any detection
-    history_capacity: int = 0  # exploration memory rows; 0 = every step of the longest episode
-    obstacle_capacity: int = OBSTACLE_CAPACITY  # obstacle memory rows (the most recent distinct cells)
-    tomg_threshold: float = TOMG_THRESHOLD  # a sighting enters the TOMG above this confidence (the release's 0.4)
-    seen_threshold: float = 0.4  # the "navigate to" phase (SSR, NSNPL, R_n) begins at a detection above this
-    goals: str = "instance"  # training goals drawn per visible instance (the peers') | uniformly per class
+    # the task: the paper's rules by default (mtnav.config.task); its mode and R_MA window are the trainer's
+    task: TaskConfig = field(default_factory=TaskConfig)
     # rollouts
     num_envs: int = 32  # batched: environments stepped together (per rank)
     rollout: int = 20  # batched: steps per environment per update
@@ -158,10 +152,6 @@ class TrainConfig:
         for name in ("entropy_coef", "value_coef"):
             if getattr(self, name) < 0:
                 raise TrainConfigError(f"training option {name!r} must be >= 0, got {getattr(self, name)}")
-        try:
-            self.task_config()
-        except ValueError as e:
-            raise TrainConfigError(f"training task option: {e}") from None
         if self.trainer == "ppo" and self.num_envs % self.ppo_minibatches:
             raise TrainConfigError(f"training option 'ppo_minibatches' ({self.ppo_minibatches}) must divide "
                                    f"'num_envs' ({self.num_envs}): minibatches hold whole environments")
@@ -172,18 +162,9 @@ class TrainConfig:
         return PlateauRule(self.plateau_window, self.plateau_delta, self.min_steps)
 
     def task_config(self, mode: str = "train", rewards: RewardConfig | None = None) -> TaskConfig:
-        """The task this run trains (``mode="train"``) or validates on, with the run's task options."""
-        from mtnav.env.config import TaskConfig
-        from mtnav.env.memory import MemoryConfig
-        from mtnav.env.rewards import RewardConfig
-
-        base = rewards or RewardConfig()
-        rewards = dataclasses.replace(base, move_ahead_on_collision=self.move_ahead_on_collision,
-                                      search_reward=self.search_reward)
-        memory = MemoryConfig(history_capacity=self.history_capacity, obstacle_capacity=self.obstacle_capacity,
-                              tomg_threshold=self.tomg_threshold)
-        return TaskConfig(mode=mode, collisions=self.collisions, goals=self.goals, rewards=rewards, memory=memory,
-                          seen_threshold=self.seen_threshold)
+        """The task this run trains (``mode="train"``) or validates on; ``rewards``: what the trainer pays
+        (:func:`mtnav.train.envs.reward_config`, built over ``task.rewards``), default the run's own."""
+        return dataclasses.replace(self.task, mode=mode, rewards=rewards or self.task.rewards)
 
     def model_config(self) -> ModelConfig:
         """The model this run trains: the preset with its overrides."""
@@ -198,74 +179,111 @@ class TrainConfig:
 
     # ---------------------------------------------------------------------------------------------- (de)serialise
     def to_dict(self) -> dict[str, Any]:
-        d = dataclasses.asdict(self)
+        """The config's own shape (what checkpoints store): the training fields, ``model`` and ``model_overrides``
+        (the preset and what differs from it) and ``task`` (the options a user sets, nested)."""
+        d = {f.name: getattr(self, f.name) for f in dataclasses.fields(self)}
         d["model_overrides"] = {k: list(v) if isinstance(v, tuple) else v for k, v in self.model_overrides.items()}
+        d["task"] = task_tree(self.task)[0]
         return d
 
     @classmethod
     def from_dict(cls, data: Mapping[str, Any]) -> TrainConfig:
-        unknown = sorted(set(data) - set(_types()))
-        if unknown:
-            raise TrainConfigError(f"unknown training option(s) {', '.join(map(repr, unknown))}")
+        """The config of :meth:`to_dict`'s mapping, every value checked against its type; a mapping stored before
+        the task was nested (its options flat, ``collisions``, ``tomg_threshold``, ...) is read too."""
         data = dict(data)
-        if "model_overrides" in data:
-            data["model_overrides"] = _typed_model_overrides(data["model_overrides"] or {})
-        for key, value in data.items():
-            _check_type(key, value)
-        return cls(**data)
+        task = data.pop("task", None) or {}
+        overrides = data.pop("model_overrides", None) or {}
+        flat_task = {k: data.pop(k) for k in LEGACY_TASK_OPTIONS if k in data}
+        if not isinstance(task, Mapping) or not isinstance(overrides, Mapping):
+            raise TrainConfigError("training options 'task' and 'model_overrides' must be mappings")
+        try:
+            train = parse_items(*_train_section(), data, "training option")
+            task_cfg = task_with_items(TaskConfig(), {**flat(task, skip=PROGRAM_SET), **flat_task})
+            model = parse_overrides(overrides)
+        except OptionError as e:
+            raise TrainConfigError(str(e)) from None
+        return cls(**train, task=task_cfg, model_overrides=model)
 
     def replace(self, **changes: Any) -> TrainConfig:
         return dataclasses.replace(self, **changes)
 
 
-def _types() -> dict[str, Any]:
-    return typing.get_type_hints(TrainConfig)
+# Task options that sat flat in a TrainConfig before the task was nested (read from older runs and checkpoints).
+LEGACY_TASK_OPTIONS = ("collisions", "move_ahead_on_collision", "search_reward", "history_capacity",
+                       "obstacle_capacity", "tomg_threshold", "seen_threshold", "goals")
+SHORT_NAMES = {"model": "model.preset"}  # `model=paper` switches the model preset, as it always has
 
 
-def _check_type(key: str, value: Any) -> None:
-    kind = _types()[key]
-    ok = {int: lambda v: isinstance(v, int) and not isinstance(v, bool),
-          float: lambda v: isinstance(v, (int, float)) and not isinstance(v, bool),
-          bool: lambda v: isinstance(v, bool), str: lambda v: isinstance(v, str)}.get(kind)
-    if ok is not None and not ok(value):
-        raise TrainConfigError(f"training option {key!r} expects {kind.__name__}, got {value!r}")
+def _train_section() -> tuple[Tree, Tree]:
+    """(defaults, types) of the training fields proper (the task and the model overrides are sections of their
+    own)."""
+    hints = typing.get_type_hints(TrainConfig)
+    own = [f for f in dataclasses.fields(TrainConfig) if f.name not in ("task", "model_overrides")]
+    return {f.name: f.default for f in own}, {f.name: hints[f.name] for f in own}
 
 
-def _typed_model_overrides(items: Mapping[str, Any]) -> dict[str, Any]:
-    out = {}
-    for key, value in items.items():
-        typed = parse_value(key, value) if isinstance(value, str) else value
-        out[key] = tuple(typed) if isinstance(typed, list) else typed
-    return out
+def run_tree(cfg: TrainConfig) -> tuple[Tree, Tree]:
+    """(values, types) of the whole run as one nested configuration: ``train``, ``task``, ``model`` (the preset
+    resolved: every model option, ``preset`` naming where it came from)."""
+    train_values, train_kinds = _train_section()
+    train_values = {k: getattr(cfg, k) for k in train_values if k != "model"}
+    train_kinds = {k: v for k, v in train_kinds.items() if k != "model"}
+    task_values, task_kinds = task_tree(cfg.task)
+    model_values, model_kinds = model_tree(cfg.model_config())
+    return ({"train": train_values, "task": task_values, "model": {"preset": cfg.model, **model_values}},
+            {"train": train_kinds, "task": task_kinds, "model": {"preset": str, **model_kinds}})
 
 
-def parse_train_value(key: str, text: str) -> Any:
-    """The text of a training ``key=text`` as the option's type; a wrong type is an error naming the key."""
-    return typed_value(_types()[key], text, f"training option {key!r}", TrainConfigError)
+def from_run_tree(tree: Mapping[str, Any]) -> TrainConfig:
+    """The config of a :func:`run_tree` (a run's ``config.yaml``): the model as its preset plus what differs."""
+    model = dict(tree.get("model") or {})
+    preset = model.pop("preset", TrainConfig.model)
+    given = flat_options(model)
+    try:
+        default = flat_options(model_tree(preset_config(preset))[0])
+    except ConfigError as e:
+        raise TrainConfigError(str(e)) from None
+    overrides = {k: v for k, v in given.items() if _plain(default.get(k)) != _plain(v)}
+    return TrainConfig.from_dict({**(tree.get("train") or {}), "model": preset, "task": tree.get("task") or {},
+                                  "model_overrides": overrides})
 
 
-def split_overrides(items: Iterable[str]) -> tuple[dict[str, Any], dict[str, Any]]:
-    """``["lr=3e-4", "lstm_hidden=64"]`` -> (typed training changes, typed model overrides)."""
-    train_keys = set(_types()) - {"model_overrides"}
-    train: dict[str, Any] = {}
-    model: dict[str, Any] = {}
-    for item in items:
-        key, sep, value = item.partition("=")
-        key = key.strip()
-        if not sep or not key:
-            raise TrainConfigError(f"options are key=value, got {item!r}")
-        if key in train_keys:
-            train[key] = parse_train_value(key, value)
+def _plain(value: Any) -> Any:
+    return list(value) if isinstance(value, tuple) else value
+
+
+def with_items(cfg: TrainConfig, items: Iterable[str] | Mapping[str, Any]) -> TrainConfig:
+    """``cfg`` with ``key=value`` items applied: any leaf of :func:`run_tree` by path or unique name."""
+    changes = _changes(cfg, items)
+    task = changes.pop("task", None)
+    model = changes.pop("model_overrides", None)
+    return cfg.replace(**changes, task=task_with_items(cfg.task, task) if task else cfg.task,
+                       model_overrides={**cfg.model_overrides, **(model or {})})
+
+
+def item_fields(cfg: TrainConfig, items: Iterable[str]) -> dict[str, Any]:
+    """The fields of ``cfg`` that ``items`` set, with their values in ``cfg`` (what a resumed run compares)."""
+    return {name: getattr(cfg, name) for name in _changes(cfg, items)}
+
+
+def _changes(cfg: TrainConfig, items: Iterable[str] | Mapping[str, Any]) -> dict[str, Any]:
+    """``items`` by field: training fields by name, ``task`` as ``{path: value}``, ``model_overrides`` flat."""
+    try:
+        parsed = parse_items(*run_tree(cfg), items, "option", SHORT_NAMES)
+    except OptionError as e:
+        raise TrainConfigError(str(e)) from None
+    out: dict[str, Any] = {}
+    for path, value in parsed.items():
+        section, _, rest = path.partition(".")
+        if section == "train":
+            out[rest] = value
+        elif section == "task":
+            out.setdefault("task", {})[rest] = value
+        elif rest == "preset":
+            out["model"] = value
         else:
-            try:
-                model[key] = parse_value(key, value)
-            except ConfigError as e:
-                if not is_model_option(key):
-                    raise TrainConfigError(
-                        f"unknown option {key!r}: not a training option ({', '.join(sorted(train_keys))}) nor a "
-                        "model option (see `mtnav model summary`)") from None
-                raise TrainConfigError(str(e)) from None
-    return train, model
+            out.setdefault("model_overrides", {})[rest.rpartition(".")[2]] = value
+    return out
 
 
 # ------------------------------------------------------------------------------------------------------ presets
@@ -315,14 +333,12 @@ def train_config(preset: str, overrides: Iterable[str] = ()) -> TrainConfig:
             raise TrainConfigError(f"unknown preset {preset!r}: training presets {', '.join(TRAIN_PRESETS)}; or a "
                                    "model preset (mtnav model summary)") from None
         base = dict(model=preset, name=preset, total_steps=1_000_000)
-    train, model = split_overrides(overrides)
-    base.update(train)
-    base["model_overrides"] = {**base.get("model_overrides", {}), **model}
-    return TrainConfig.from_dict(base)
+    return with_items(TrainConfig.from_dict(base), overrides)
 
 
 def read_config(path: str | Path) -> TrainConfig:
-    """A run's ``config.yaml`` back as a :class:`TrainConfig`; errors name the file."""
+    """A run's ``config.yaml`` back as a :class:`TrainConfig`; errors name the file. One written before the config
+    was nested (``train`` flat, ``model`` for reading only) is read too."""
     import yaml
 
     path = Path(path)
@@ -335,16 +351,29 @@ def read_config(path: str | Path) -> TrainConfig:
     if not isinstance(data, dict) or not isinstance(data.get("train"), dict):
         raise TrainConfigError(f"{path}: no 'train' mapping")
     try:
+        if "task" in data:
+            return from_run_tree(data)
         return TrainConfig.from_dict(data["train"])
     except ConfigError as e:
         raise TrainConfigError(f"{path}: {e}") from None
 
 
-def write_config(path: str | Path, cfg: TrainConfig) -> None:
-    """``config.yaml``: the training config and, for reading, the model config it builds."""
+def show_config(cfg: TrainConfig) -> str:
+    """The whole run as YAML: what ``mtnav config show`` prints and ``config.yaml`` holds."""
     import yaml
 
+    values = run_tree(cfg)[0]
+    return yaml.safe_dump(_lists(values), sort_keys=False)
+
+
+def _lists(tree: Any) -> Any:
+    if isinstance(tree, dict):
+        return {k: _lists(v) for k, v in tree.items()}
+    return list(tree) if isinstance(tree, tuple) else tree
+
+
+def write_config(path: str | Path, cfg: TrainConfig) -> None:
+    """``config.yaml``: the run's whole nested configuration (:func:`run_tree`)."""
     from mtnav.fileio import atomic_write_text
 
-    doc = {"train": cfg.to_dict(), "model": cfg.model_config().to_dict()}
-    atomic_write_text(path, yaml.safe_dump(doc, sort_keys=False))
+    atomic_write_text(path, show_config(cfg))

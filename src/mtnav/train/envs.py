@@ -14,6 +14,7 @@ training goals among ``seen_goals(split, room)`` and :func:`observation_tensors`
 from __future__ import annotations
 
 import copy
+import dataclasses
 import functools
 from collections.abc import Sequence
 from dataclasses import dataclass
@@ -25,9 +26,9 @@ import torch
 
 from mtnav.constants import CLASS_INDEX, NUM_CLASSES
 from mtnav.contracts import REWARD_TERMS, reward_term, seen_goals
-from mtnav.env.config import TaskConfig
+from mtnav.config.task import TaskConfig
 from mtnav.train.config import TrainConfig
-from mtnav.env.rewards import PAPER_META_ABILITY_EPISODES, PAPER_TRAINING_EPISODES, RewardConfig
+from mtnav.config.task import PAPER_META_ABILITY_EPISODES, PAPER_TRAINING_EPISODES, RewardConfig
 from mtnav.env.scenes import SceneProvider, TaskScene
 from mtnav.env.vector import VectorObjectNavEnv
 from mtnav.env.workers import WorkerVectorEnv
@@ -80,15 +81,17 @@ def rma_window(train: TrainConfig, model: ModelConfig) -> RmaWindow:
     return RmaWindow(None, close_step=max(1, round(RMA_SHARE * train.total_steps)))
 
 
-def reward_config(model: ModelConfig, window: RmaWindow | None = None) -> RewardConfig:
-    """The env's reward for this model: its own R_MA terms only, paid in ``window`` (default: the model's own
-    ``rma_episodes``, or the paper's 0.2M episodes where that is left to the run)."""
+def reward_config(model: ModelConfig, window: RmaWindow | None = None, base: RewardConfig | None = None
+                  ) -> RewardConfig:
+    """The env's reward for this model over the run's reward values ``base``: its own R_MA terms only, paid in
+    ``window`` (default: the model's own ``rma_episodes``, or the paper's 0.2M episodes where that is left to the
+    run)."""
     paid = set(model.reward_terms())
     zeroed = {term: 0.0 for term in REWARD_TERMS if term not in paid}
     extra = tuple((t, _weight(model, t)) for t in model.reward_terms() if t not in REWARD_TERMS)
     if window is None:
         window = RmaWindow({"off": 0, "all": None, "early": model.rma_episodes or PAPER_META_ABILITY_EPISODES}[model.rma])
-    return RewardConfig(**zeroed, meta_ability_episodes=window.episodes, extra=extra)
+    return dataclasses.replace(base or RewardConfig(), **zeroed, meta_ability_episodes=window.episodes, extra=extra)
 
 
 def _weight(model: ModelConfig, name: str) -> float:
@@ -144,7 +147,7 @@ def train_scenes(dataset: OfflineDataset, rank: int = 0, world: int = 1) -> list
 def train_task(train: TrainConfig, model: ModelConfig) -> TaskConfig:
     """The training task: the run's task options, paying this model's reward in the run's R_MA window (an open
     window pays until the trainer closes it)."""
-    return train.task_config("train", reward_config(model, rma_window(train, model)))
+    return train.task_config("train", reward_config(model, rma_window(train, model), train.task.rewards))
 
 
 def make_train_env(dataset: OfflineDataset, train: TrainConfig, model: ModelConfig, num_envs: int,
