@@ -36,9 +36,7 @@ def main(data: str, preset: str = "quick", *options: str, seconds: float = 10.0)
         return run
 
     tr.env.step = timed("env", tr.env.step)
-    compiled = tr.step.compiled
-    tr.step = timed("policy step", tr.step)
-    tr.step.compiled = compiled
+    tr.speed.step = timed("policy step", tr.speed.step)
     steps, t0 = 0, time.perf_counter()
     while time.perf_counter() - t0 < seconds:
         tr.collect()
@@ -46,7 +44,7 @@ def main(data: str, preset: str = "quick", *options: str, seconds: float = 10.0)
         steps += cfg.rollout * cfg.num_envs * tr.world
     total = time.perf_counter() - t0
     if tr.rank == 0:
-        print(f"{preset} ({'compiled' if compiled else 'eager'}, world {tr.world}): {steps / total:.0f} env steps/s, "
+        print(f"{preset} ({'compiled' if tr.speed.compiled else 'eager'}, world {tr.world}): {steps / total:.0f} env steps/s, "
               f"{1000 * total / (steps / (cfg.rollout * cfg.num_envs * tr.world)):.1f} ms an update")
         for name, s in spent.items():
             print(f"  {name:12s} {100 * s / total:5.1f} %")

@@ -10,7 +10,7 @@ import time
 from pathlib import Path
 from types import SimpleNamespace
 
-import mtnav.train.compiled as compiled
+import mtnav.speed.compile as compiled
 from mtnav.train.batched import BatchedTrainer
 from mtnav.bench.train import _steady, bench_procs
 import pytest

@@ -17,7 +17,8 @@ from mtnav.offline.manifest import Manifest, write_manifest
 from mtnav.offline.reader import FEATURE_TABLES_FILE, OfflineDataset
 from mtnav.offline.writer import dense_from_store, write_scene
 from mtnav.perception.features import scene_salt
-from mtnav.thinking.cells import CELLS, CellInput, CellTape, cell_key
+from mtnav.speed.cell_tape import CellTape
+from mtnav.thinking.cells import CELLS, CellInput, cell_key
 from mtnav.train.config import train_config
 from mtnav.train.envs import open_dataset, train_scenes
 from mtnav.train.run import train

@@ -203,7 +203,7 @@ def test_random_policy_is_uniform() -> None:
 
 def test_input_tape_keeps_outputs_and_batches_the_same_gradient() -> None:
     """A trainer's InputTape must not change what the policy computes, only how the backward is batched."""
-    from mtnav.models.recurrent import InputTape
+    from mtnav.speed.lstm_tape import InputTape
 
     model = small_model().eval()
     t, b = 4, 3
@@ -263,7 +263,7 @@ def test_a_taped_step_without_gradients_computes_what_an_untaped_one_does(bf16: 
     """The rollout's last (bootstrap) step runs under no_grad with the tape still attached, in the rollout's
     autocast region: it reuses the tape's weight copies and must give the untaped step's outputs, recording
     nothing."""
-    from mtnav.models.recurrent import InputTape
+    from mtnav.speed.lstm_tape import InputTape
 
     model = small_model(extra=["lstm_layers=2"]).eval()
     o = observation(model, 3)

@@ -88,19 +88,20 @@ def test_nan_loss_stops_without_writing_a_checkpoint(test_dataset, tmp_path, mon
 def test_a2c_gradient_is_the_same_with_the_input_tape(test_dataset, monkeypatch, layers):
     """The kept-graph A2C batches the LSTM's first-layer backward over the rollout, and defers every other LSTM
     weight's gradient (W_hh of each layer, W_ih of the second) to one matmul; the gradient must not change."""
-    import mtnav.train.batched as batched
+    import mtnav.speed.path as path
+    from mtnav.speed.lstm_tape import InputTape
 
     def grads(tape_on: bool) -> list[torch.Tensor]:
         if not tape_on:
-            monkeypatch.setattr(batched, "InputTape", lambda cell: None)
+            monkeypatch.setattr(path, "InputTape", lambda cell: None)
         t = BatchedTrainer(_cfg(test_dataset, "trainer=a2c", "total_steps=80", "dropout=0.3",
                                 f"lstm_layers={layers}"))
         out = []
         for _ in range(2):  # the second rollout starts from a nonzero hidden state: its first step counts too
             t.collect()
-            assert (t._tape is not None) == tape_on
+            assert any(isinstance(d, InputTape) for d in t.speed._deferred) == tape_on
             t.update()
-            assert t.policy.lstm.tape is None and t._tape is None
+            assert t.policy.lstm.tape is None and t.speed._deferred == []
             out.append([p.grad.clone() for p in t.policy.parameters()])
         return out
 

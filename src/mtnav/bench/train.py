@@ -33,7 +33,7 @@ from typing import Any, NamedTuple
 import torch
 
 from mtnav.errors import OptionError
-from mtnav.train.common import default_threads
+from mtnav.speed.hardware import default_threads
 
 TARGETS = {"batched_steps_per_s": 500.0, "ratio": 15.0, "rss_mb": 4096.0}
 WARMUP_MAX_UPDATES = 20  # a step that still compiles after this many updates is measured as it is
@@ -98,7 +98,7 @@ def bench_batched(data: str, seconds: float, overrides: list[str], preset: str =
     _, flops = step_flops(trainer.model_cfg)
     peak = matmul_rate(trainer.bf16)
     return {"batched_steps_per_s": round(rate, 1), "num_envs": cfg.num_envs, "rollout": cfg.rollout,
-            "compiled": trainer.step.compiled, "threads_used": torch.get_num_threads(),
+            "compiled": trainer.speed.compiled, "threads_used": torch.get_num_threads(),
             "compile_s": round(steady.compile_s, 1), "compile_in_window_s": round(steady.window_compile_s, 1),
             "warmup_updates": steady.warmup_updates,
             "flops_per_step": round(flops), "matmul_gflops": round(peak / 1e9, 1),
@@ -153,7 +153,7 @@ def _steady(trainer: Any, seconds: float) -> Steady:
     ceiling of the model's step (policy, backward, optimizer) in this process. Ranks agree on the update that
     ends the window.
     """
-    from mtnav.train.compiled import compile_clock
+    from mtnav.speed.compile import compile_clock
 
     clock = compile_clock()
     compiled0 = clock.seconds

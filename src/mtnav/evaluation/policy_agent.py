@@ -22,7 +22,8 @@ from mtnav.evaluation.checkpoints import register_checkpoint_format
 from mtnav.models.checkpoint import FORMAT, load_checkpoint
 from mtnav.models.embeddings import class_embeddings_of
 from mtnav.models.policy import ThinkingPolicy
-from mtnav.thinking.cells import CELLS, CellInput, CellTape
+from mtnav.speed.cell_tape import CellTape
+from mtnav.thinking.cells import CELLS, CellInput
 
 
 def to_tensors(obs: dict[str, np.ndarray]) -> dict[str, torch.Tensor]:

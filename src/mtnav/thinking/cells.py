@@ -6,18 +6,17 @@ only a linear map to the image — the intuition's 1x1 convolution, the search's
 numbers (to float rounding) when it maps the table once per weight update and each step gathers its cells' rows:
 the rollout then never forms, stores or reads a map.
 
-- An encoder's ``cell_inputs(table)`` says what it maps the table to (:class:`CellInput`, by the current weights).
-- :class:`CellTape` gathers those rows for each step's cells into the observation (``image_cells@<name>``), and,
-  for a rollout whose graph is kept, makes them leaves: after the loss's backward, :meth:`CellTape.backward` sums
-  their gradients into the table's rows and back-propagates through the one projection (one weight gradient a
-  rollout instead of a dense table gradient per step).
+- An encoder's ``cell_inputs(table)`` says what it maps the table to (:class:`CellInput`, by the current weights),
+  and its forward reads its rows from the observation (``image_cells@<name>``) where they are given. That is all a
+  thinking knows of it.
+- Who gives them is the speed machinery's (:mod:`mtnav.speed.cell_tape`): it gathers the rows for each step's
+  cells and, for a rollout whose graph is kept, defers their gradients to one pass through each projection.
 
 A model reads a dense ``image`` as before, so a model trained on cells evaluates on dense maps and vice versa.
 """
 
 from __future__ import annotations
 
-from collections.abc import Mapping
 from dataclasses import dataclass
 
 import torch
@@ -52,47 +51,3 @@ def read(inp: CellInput, cells: torch.Tensor) -> torch.Tensor:
     if inp.pooled:
         return F.embedding_bag(cells, inp.table, mode="mean")
     return inp.table[cells]
-
-
-class CellTape:
-    """The cell inputs of one rollout (or replay), read step by step; ``defer`` makes each step's rows leaves whose
-    gradients :meth:`backward` pushes through the tables once."""
-
-    def __init__(self, inputs: Mapping[str, CellInput], defer: bool) -> None:
-        self.inputs = dict(inputs)
-        self.defer = defer and torch.is_grad_enabled()
-        self._kept: list[tuple[torch.Tensor, dict[str, torch.Tensor]]] = []
-
-    def observe(self, cells: torch.Tensor) -> dict[str, torch.Tensor]:
-        """The observation entries of a step with cells ``(B, 49)``."""
-        out, leaves = {}, {}
-        for name, inp in self.inputs.items():
-            rows = read(inp, cells)
-            if self.defer and inp.table.requires_grad and torch.is_grad_enabled():
-                rows = leaves[name] = rows.detach().requires_grad_()
-            out[cell_key(name)] = rows
-        if leaves:
-            self._kept.append((cells, leaves))
-        return out
-
-    def backward(self) -> None:
-        """After the loss's backward: each table's gradient from every kept step, through its projection."""
-        tables, grads = [], []
-        for name, inp in self.inputs.items():
-            parts = [(cells, leaves[name].grad) for cells, leaves in self._kept
-                     if name in leaves and leaves[name].grad is not None]
-            if not parts:
-                continue
-            idx = torch.cat([c.reshape(-1) for c, _ in parts])
-            width = inp.table.shape[1]
-            if inp.pooled:  # each of the 49 cells got 1/49 of the mean's gradient
-                g = torch.cat([(d.float() / c.shape[1])[:, None, :].expand(-1, c.shape[1], -1).reshape(-1, width)
-                               for c, d in parts])
-            else:
-                g = torch.cat([d.float().reshape(-1, width) for _, d in parts])
-            grad = torch.zeros(inp.table.shape, dtype=torch.float32, device=g.device).index_add_(0, idx, g)
-            tables.append(inp.table)
-            grads.append(grad.to(inp.table.dtype))
-        self._kept.clear()
-        if tables:
-            torch.autograd.backward(tables, grads)

@@ -30,7 +30,7 @@ class MultipleThinkingCollaboration(nn.Module):
         holistic = torch.relu(self.squeeze(torch.cat([o.mean((2, 3)) for o in outputs], dim=1)))  # Z
         gates = torch.sigmoid(self.excite(holistic))
         # slices, not Tensor.split: torch 2.13's Inductor (CPU) back-propagates split-then-broadcast wrongly here
-        # (tests/train/test_train_compiled.py compares the compiled gradient with the eager one)
+        # (tests/speed/test_speed_compile.py compares the compiled gradient with the eager one)
         starts = [sum(self.channels[:i]) for i in range(len(self.channels))]
         return [gates[:, a:a + c] for a, c in zip(starts, self.channels)]
 

@@ -4,12 +4,10 @@ Each update: ``rollout`` steps of ``num_envs`` environments (actions sampled, dr
 training), GAE over the rollout, and one Adam step on the family's loss (A2C) or ``ppo_epochs`` epochs of
 ``ppo_minibatches`` minibatches of whole environments (PPO). A2C keeps the rollout's autograd graph and
 back-propagates through it (truncated BPTT over the rollout, as A3C); PPO runs the rollout under ``no_grad`` and
-replays it through the policy from its first LSTM state with the episode-start masks. With a kept, eager graph the
-LSTM's first-layer input projection is differentiated once over the whole rollout
-(:class:`~mtnav.models.recurrent.InputTape`): the same gradient, batched. The policy step itself comes from
-:mod:`mtnav.train.compiled` (eager, or ``torch.compile``-d for long runs). Everything is seeded, so on CPU a run is a
-function of its config, and a resumed run — which restores RNGs, env state and LSTM state — equals the
-uninterrupted one.
+replays it through the policy from its first LSTM state with the episode-start masks. Every forward pass and
+backward goes through one seam, :class:`~mtnav.speed.SpeedPath` (compile, bf16, the LSTM and cell tapes; none of
+them with ``speed=plain``), so this file is the algorithm alone. Everything is seeded, so on CPU a run is a function
+of its config, and a resumed run — which restores RNGs, env state and LSTM state — equals the uninterrupted one.
 
 Distributed (``torchrun``): every rank runs its own environments on its own share of the training scenes and
 starts from rank 0's weights; A2C all-reduces the mean of the ranks' gradients after each backward (PPO through
@@ -30,12 +28,12 @@ import torch
 import torch.distributed as dist
 from torch import nn
 
-from mtnav.cores import ThreadGovernor, free_cores
-from mtnav.models.recurrent import InputTape
 from mtnav.models.policy import build_policy
+from mtnav.speed import SpeedPath, wants_cells
+from mtnav.speed.compile import CompileClock, compile_clock
+from mtnav.speed.hardware import set_threads
 from mtnav.train.bookkeeping import RunBook
-from mtnav.train.compiled import CompileClock, PolicyStep, compile_clock, wants_compile
-from mtnav.train.common import TrainingError, default_threads, pick_device, use_bf16
+from mtnav.train.common import TrainingError, pick_device
 from mtnav.train.config import TrainConfig
 from mtnav.train.envs import (
     RmaWindow, close_rma_window, make_train_env, observation_tensors, open_dataset, rma_window, train_scenes,
@@ -43,7 +41,7 @@ from mtnav.train.envs import (
 from mtnav.train.losses import LossParts, a2c_loss, action_stats, ppo_loss
 from mtnav.train.state import env_state, rng_state, set_env_state, set_rng_state
 from mtnav.train.storage import RolloutStorage
-from mtnav.thinking.cells import CELLS, CellTape
+from mtnav.thinking.cells import CELLS
 
 log = logging.getLogger(__name__)
 
@@ -59,20 +57,7 @@ class BatchedTrainer:
         self.world = dist.get_world_size() if self.distributed else 1
         self.is_main = self.rank == 0
         self.device = pick_device(cfg.device)
-        # bf16 autocast: matmuls in bfloat16 (about 2.4x faster on CPUs with AVX512-BF16, and on GPUs), weights,
-        # optimizer, losses and the LSTM cell state in float32
-        self.bf16 = use_bf16(cfg.precision, self.device)
-        self.autocast = lambda: torch.autocast(self.device.type, dtype=torch.bfloat16, enabled=self.bf16)
-        # threads: the option, or the cores other processes leave free, re-decided every few seconds (a second busy
-        # process then costs about its share of the cores instead of stalling every parallel region)
-        cores = default_threads(self.world)
-        self.governor: ThreadGovernor | None = None
-        if cfg.threads:
-            torch.set_num_threads(cfg.threads)
-        else:
-            start = free_cores(cores=cores)
-            torch.set_num_threads(start)
-            self.governor = ThreadGovernor(torch.set_num_threads, cores, start=start)
+        self.governor = set_threads(cfg.threads, self.world)  # None: the option fixed them
         torch.manual_seed(cfg.seed + self.rank)
         np.random.seed(cfg.seed + self.rank)
         self.model_cfg = cfg.model_config()
@@ -83,17 +68,19 @@ class BatchedTrainer:
         self.policy = build_policy(self.model_cfg).to(self.device)
         self.policy.train()
         # on a GPU each observation is copied to the device at once, so env workers may hand out their buffers
+        plain = cfg.speed == "plain"
         self.env = make_train_env(self.dataset, cfg, self.model_cfg, cfg.num_envs, self.scenes,
-                                  copy_obs=self.device.type == "cpu", cells=self._cells_wanted())
-        # maps as cells: the image thinkings map the cell table once a rollout (thinking/cells.py), not every map
+                                  copy_obs=self.device.type == "cpu",
+                                  cells=wants_cells(self.policy, cfg.image_cells, plain))
         self.cells = bool(getattr(self.env, "cells", False))
-        # (in bf16 under bf16 autocast: cast once, not by every rollout's projection)
-        table_dtype = torch.bfloat16 if self.bf16 else torch.float32
-        self.image_table = (torch.from_numpy(np.array(self.env.image_table)).to(self.device, table_dtype)
-                            if self.cells else None)
         # A2C keeps its rollout's graph, distributed or not (each rank all-reduces its gradients by hand after the
         # backward, see _step); PPO replays its rollout through DistributedDataParallel.
         self.keep_graph = cfg.trainer == "a2c"
+        self.speed = SpeedPath(self.policy, self.device, keep_graph=self.keep_graph, plain=plain,
+                               precision=cfg.precision, compile_mode=cfg.compile, total_steps=cfg.total_steps,
+                               dropout=self.model_cfg.dropout > 0,
+                               image_table=self.env.image_table if self.cells else None)
+        self.bf16 = self.speed.bf16
         self.net: nn.Module = self.policy
         if self.distributed and not self.keep_graph:
             ids = [self.device.index] if self.device.type == "cuda" else None
@@ -106,13 +93,8 @@ class BatchedTrainer:
         # step against 88 on one core); the same update to float rounding (tests/train/test_train_batched.py)
         self.optimizer = torch.optim.Adam(self.policy.parameters(), lr=cfg.lr, eps=cfg.adam_eps, amsgrad=cfg.amsgrad,
                                           fused=self.device.type in ("cpu", "cuda"))
-        self.keys = [CELLS if k == "image" and self.cells else k for k in self.policy.required_inputs]
-        # the rollout's policy step, eager or compiled (a compiled step differentiates its graph whole: no tape)
-        self.step = PolicyStep(self.policy, wants_compile(cfg.compile, cfg.total_steps, self.device, self.bf16,
-                                                       dropout=self.model_cfg.dropout > 0))
-        self._graph = None
-        self._tape: InputTape | None = None
-        self._cells_taped: CellTape | None = None
+        self.keys = self.speed.keys
+        self._graph: tuple[list, list] | None = None
         space = self.env.single_observation_space
         shapes = {} if self.keep_graph else {  # a kept graph needs no replay, so no stored observations
             k: (tuple(space[k].shape), _torch_dtype(space[k].dtype)) for k in self.keys}
@@ -136,21 +118,6 @@ class BatchedTrainer:
         self.book.open(self.dataset, self.steps, resume)
 
     # --------------------------------------------------------------------------------------------- helpers
-    def _cells_wanted(self) -> bool | None:
-        """The env's ``cells`` for the option ``image_cells``: never for a model that does not read the image."""
-        if "image" not in getattr(self.policy, "required_inputs", {}) or self.cfg.image_cells == "off":
-            return False
-        return True if self.cfg.image_cells == "on" else None  # None: where the data allows it
-
-    def _cell_tape(self, defer: bool) -> CellTape | None:
-        """The thinkings' cell inputs by the current weights (None without cells); make it under the rollout's or
-        replay's grad mode and autocast, after each optimizer step anew."""
-        return CellTape(self.policy.cell_inputs(self.image_table), defer) if self.cells else None
-
-    def _replay_obs(self, obs: dict[str, torch.Tensor]) -> dict[str, torch.Tensor]:
-        tape = self._cell_tape(defer=False)
-        return obs if tape is None else {**obs, **tape.observe(obs[CELLS])}
-
     def _sum(self, value: float) -> int:
         if not self.distributed:
             return int(value)
@@ -170,63 +137,41 @@ class BatchedTrainer:
 
         A2C in one process keeps the rollout's graph (as A3C does: the loss is taken on the very forward passes
         that chose the actions, dropout masks included) instead of replaying it; PPO and distributed A2C replay.
-        The kept graph's first LSTM layer is taped (``InputTape``) so the update differentiates it in one batch.
         """
         st, env = self.storage, self.env
         st.start(self.hidden)
         self.hidden = st.hidden0
         clock = env.training_episodes = self.started
-        self._graph: tuple[list, list] | None = ([], []) if self.keep_graph else None
+        self._graph = ([], []) if self.keep_graph else None
         ended = 0
-        lstm = getattr(self.policy, "lstm", None)
-        taped = self.keep_graph and lstm is not None and not self.step.compiled
-        self._tape = InputTape(lstm.cells[0]) if taped else None
-        if lstm is not None:
-            lstm.tape = self._tape
-        try:
-            # one autocast region for the whole rollout, so each weight is cast to bf16 once, not every step
-            with torch.set_grad_enabled(self.keep_graph), self.autocast():
-                cell_tape = self._cells_taped = self._cell_tape(defer=self.keep_graph)
-                for _ in range(self.cfg.rollout):
-                    obs = observation_tensors(self.obs, self.model_cfg, self.device, self.keys)
-                    if cell_tape is not None:
-                        obs.update(cell_tape.observe(obs[CELLS]))
-                    logits, value, self.hidden = self.step(obs, self.hidden, self.mask)
-                    logits, value = logits.float(), value.float()
-                    logits_d = logits.detach()
-                    action = torch.multinomial(torch.softmax(logits_d, -1), 1).squeeze(-1)
-                    log_prob, _ = action_stats(logits_d, action)
-                    self.obs, reward, terminated, truncated, info = env.step(action.cpu().numpy())
-                    done = torch.as_tensor(terminated | truncated, dtype=torch.float32, device=self.device)
-                    st.insert(obs, self.mask, action, log_prob, value.detach(),
-                              torch.as_tensor(reward, dtype=torch.float32, device=self.device), done)
-                    if self._graph is not None:
-                        self._graph[0].append(logits)
-                        self._graph[1].append(value)
-                    self.mask = 1.0 - done
-                    ended += self.book.stats.add_info(info)
-                self.hidden = (self.hidden[0].detach(), self.hidden[1].detach())
-                # the bootstrap value, in the same autocast region (the weights' bf16 casts are reused) and
-                # without gradients (nothing is taped or kept)
-                with torch.no_grad():
-                    obs = observation_tensors(self.obs, self.model_cfg, self.device, self.keys)
-                    if cell_tape is not None:
-                        obs.update(cell_tape.observe(obs[CELLS]))
-                    _, last_value, _ = self.step(obs, self.hidden, self.mask)
-                last_value = last_value.float()
-        finally:
-            if lstm is not None:
-                lstm.tape = None  # only the rollout's own forward passes are taped
+        with self.speed.rollout():
+            for _ in range(self.cfg.rollout):
+                obs = observation_tensors(self.obs, self.model_cfg, self.device, self.keys)
+                logits, value, self.hidden = self.speed.step(obs, self.hidden, self.mask)
+                logits_d = logits.detach()
+                action = torch.multinomial(torch.softmax(logits_d, -1), 1).squeeze(-1)
+                log_prob, _ = action_stats(logits_d, action)
+                self.obs, reward, terminated, truncated, info = env.step(action.cpu().numpy())
+                done = torch.as_tensor(terminated | truncated, dtype=torch.float32, device=self.device)
+                st.insert(obs, self.mask, action, log_prob, value.detach(),
+                          torch.as_tensor(reward, dtype=torch.float32, device=self.device), done)
+                if self._graph is not None:
+                    self._graph[0].append(logits)
+                    self._graph[1].append(value)
+                self.mask = 1.0 - done
+                ended += self.book.stats.add_info(info)
+            self.hidden = (self.hidden[0].detach(), self.hidden[1].detach())
+            last_value = self.speed.value(observation_tensors(self.obs, self.model_cfg, self.device, self.keys),
+                                          self.hidden, self.mask)
         st.compute_returns(last_value, self.cfg.gamma, self.cfg.gae_lambda)
         self._local_started = env.training_episodes - clock
         return ended
 
     # --------------------------------------------------------------------------------------------- update
-    def _step(self, parts: LossParts, tapes: tuple[InputTape | CellTape, ...] = ()) -> float:
+    def _step(self, parts: LossParts) -> float:
+        """One optimizer step on ``parts.total``: backward, the ranks' mean gradient, clipping; the norm."""
         self.optimizer.zero_grad(set_to_none=True)
-        parts.total.backward()
-        for tape in tapes:  # what the rollout deferred, in order: the LSTM's input projection feeds the encoders
-            tape.backward()
+        self.speed.backward(parts.total)
         if self.distributed and self.net is self.policy:
             self._average_gradients()
         norm = nn.utils.clip_grad_norm_(self.policy.parameters(), self.cfg.max_grad_norm)
@@ -266,34 +211,32 @@ class BatchedTrainer:
             raise TrainingError(self._nan_message(f"loss ({float(loss.detach())} on rank {self.rank})"))
 
     def update(self) -> dict[str, float]:
-        cfg, st = self.cfg, self.storage
+        """One update on the rollout just collected: A2C's one step, or PPO's epochs of minibatches."""
         self.policy.train()
-        if cfg.trainer == "a2c":
-            if self._graph is not None:
-                logits, values = torch.cat(self._graph[0]), torch.cat(self._graph[1])
-                self._graph = None
-            else:
-                with self.autocast():
-                    logits, values, _, _ = self.net(self._replay_obs(st.flat_obs()), st.hidden_of(),
-                                                    st.masks.reshape(-1))
-                logits, values = logits.float(), values.float()
-            parts = a2c_loss(logits, values, st.actions.reshape(-1), st.advantages.reshape(-1),
-                             st.returns.reshape(-1), cfg.entropy_coef, cfg.value_coef)
-            self._check_finite(parts.total)
-            tapes = tuple(t for t in (self._tape, self._cells_taped) if t is not None)
-            self._tape = self._cells_taped = None
-            norm = self._step(parts, tapes)
-            return {**parts.floats(), "grad_norm": norm}
+        return self._a2c_update() if self.cfg.trainer == "a2c" else self._ppo_update()
+
+    def _a2c_update(self) -> dict[str, float]:
+        cfg, st = self.cfg, self.storage
+        if self._graph is not None:  # the rollout's own forward passes
+            logits, values = torch.cat(self._graph[0]), torch.cat(self._graph[1])
+            self._graph = None
+        else:
+            logits, values = self.speed.replay(self.net, st.flat_obs(), st.hidden_of(), st.masks.reshape(-1))
+        parts = a2c_loss(logits, values, st.actions.reshape(-1), st.advantages.reshape(-1), st.returns.reshape(-1),
+                         cfg.entropy_coef, cfg.value_coef)
+        self._check_finite(parts.total)
+        return {**parts.floats(), "grad_norm": self._step(parts)}
+
+    def _ppo_update(self) -> dict[str, float]:
+        cfg, st = self.cfg, self.storage
         logs: list[dict[str, float]] = []
-        per = cfg.num_envs // cfg.ppo_minibatches
+        per = cfg.num_envs // cfg.ppo_minibatches  # minibatches of whole environments keep LSTM sequences intact
         for _ in range(cfg.ppo_epochs):
             order = torch.randperm(cfg.num_envs, device=self.device)
             for k in range(cfg.ppo_minibatches):
                 idx = order[k * per:(k + 1) * per]
-                with self.autocast():
-                    logits, values, _, _ = self.net(self._replay_obs(st.flat_obs(idx)), st.hidden_of(idx),
-                                                    st.masks[:, idx].reshape(-1))
-                logits, values = logits.float(), values.float()
+                logits, values = self.speed.replay(self.net, st.flat_obs(idx), st.hidden_of(idx),
+                                                   st.masks[:, idx].reshape(-1))
                 parts = ppo_loss(logits, values, st.actions[:, idx].reshape(-1), st.log_probs[:, idx].reshape(-1),
                                  st.advantages[:, idx].reshape(-1), st.returns[:, idx].reshape(-1), cfg.ppo_clip,
                                  cfg.entropy_coef, cfg.value_coef)
@@ -341,7 +284,7 @@ class BatchedTrainer:
             self.book.close()
             self.env.close()  # env worker processes, if any
         return self.book.finish({"steps": self.steps, "episodes": self.episodes, "updates": self.updates,
-                                 "seconds": time.perf_counter() - t0, "val": final_val, "compiled": self.step.compiled,
+                                 "seconds": time.perf_counter() - t0, "val": final_val, "compiled": self.speed.compiled,
                                  "compile_s": round(clock.seconds - compiled0, 1),
                                  "param_digest": self.param_digest()})
 

@@ -12,7 +12,6 @@ import copy
 import dataclasses
 import json
 import math
-import os
 import time
 from collections import deque
 from pathlib import Path
@@ -48,32 +47,6 @@ def pick_device(name: str) -> torch.device:
     if name == "auto":
         return torch.device("cuda" if torch.cuda.is_available() else "cpu")
     return torch.device(name)
-
-
-def bf16_is_fast(device: torch.device) -> bool:
-    """Whether bfloat16 matmuls beat float32 here: a GPU that supports them, or a CPU with AVX512-BF16 / AMX."""
-    if device.type == "cuda":
-        return bool(torch.cuda.is_bf16_supported())
-    try:
-        with open("/proc/cpuinfo") as f:
-            flags = next((line for line in f if line.startswith("flags")), "")
-    except OSError:
-        return False
-    return " avx512_bf16" in flags or " amx_bf16" in flags
-
-
-def use_bf16(precision: str, device: torch.device) -> bool:
-    """The training option ``precision`` (fp32, bf16, auto) resolved on ``device``."""
-    return precision == "bf16" or (precision == "auto" and bf16_is_fast(device))
-
-
-def default_threads(world: int = 1) -> int:
-    """Cores this process may use, shared among the local ranks."""
-    try:
-        cores = len(os.sched_getaffinity(0))
-    except AttributeError:
-        cores = os.cpu_count() or 1
-    return max(1, cores // max(world, 1))
 
 
 def new_run_dir(cfg: TrainConfig, root: str | Path = "runs") -> Path:

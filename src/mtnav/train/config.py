@@ -35,6 +35,7 @@ DEVICES: tuple[str, ...] = ("auto", "cpu", "cuda")
 PRECISIONS: tuple[str, ...] = ("fp32", "bf16", "auto")
 COMPILE_MODES: tuple[str, ...] = ("off", "on", "auto")  # mtnav.train.compiled (kept torch-free here)
 IMAGE_CELLS_MODES: tuple[str, ...] = ("off", "on", "auto")  # mtnav.thinking.cells
+SPEEDS: tuple[str, ...] = ("fast", "plain")  # mtnav.speed (kept torch-free here)
 DEFAULT_DATA = "data/ithor"
 
 
@@ -94,6 +95,7 @@ class TrainConfig:
     compile: str = "auto"  # batched: torch.compile the policy step: off | on | auto (runs >= 200k steps)
     env_workers: int = 0  # batched: step the training envs in K worker processes (0: in this process)
     image_cells: str = "auto"  # batched: the rollout's maps as cells of a table (compact data): off | on | auto
+    speed: str = "fast"  # batched: fast (the above, mtnav.speed) | plain (eager, fp32, dense maps: the same update)
 
     def __post_init__(self) -> None:
         self.validate()
@@ -114,6 +116,14 @@ class TrainConfig:
         if self.image_cells not in IMAGE_CELLS_MODES:
             raise TrainConfigError(f"training option 'image_cells' is {self.image_cells!r}; choose one of "
                                    f"{', '.join(IMAGE_CELLS_MODES)}")
+        if self.speed not in SPEEDS:
+            raise TrainConfigError(f"training option 'speed' is {self.speed!r}; choose one of {', '.join(SPEEDS)}")
+        if self.speed == "plain":
+            asked = [f"{k}={v}" for k, v in (("precision", self.precision), ("compile", self.compile),
+                                              ("image_cells", self.image_cells)) if v in ("bf16", "on")]
+            if asked:
+                raise TrainConfigError(f"training option 'speed=plain' trains eager, in float32, on dense maps: drop "
+                                       f"{', '.join(asked)}")
         if self.device not in DEVICES:
             raise TrainConfigError(f"training option 'device' is {self.device!r}; choose one of {', '.join(DEVICES)}")
         if self.trainer == "a3c" and self.env_workers:

@@ -4,8 +4,9 @@ from __future__ import annotations
 
 import torch
 
+from mtnav.speed.lstm_tape import InputTape
 from mtnav.train.batched import BatchedTrainer
-from mtnav.train.compiled import AUTO_MIN_STEPS, PolicyStep, compile_clock, wants_compile
+from mtnav.speed.compile import AUTO_MIN_STEPS, PolicyStep, compile_clock, wants_compile
 from mtnav.train.config import train_config
 
 TINY = ["num_envs=8", "rollout=10", "val_episodes=2", "val_envs=4", "progress=false", "threads=1",
@@ -24,8 +25,9 @@ def test_compiled_step_gives_the_eager_gradient(test_dataset):
     """Same seed, same rollout: the actions, the losses and the gradient agree (to float reassociation: 1e-4)."""
     eager, g_eager, l_eager = _one_update(test_dataset, "off")
     compiled, g_comp, l_comp = _one_update(test_dataset, "on")
-    assert not eager.step.compiled and compiled.step.compiled
-    assert eager._tape is None and compiled.policy.lstm.tape is None
+    assert not eager.speed.compiled and compiled.speed.compiled
+    assert compiled.policy.lstm.tape is None
+    assert not any(isinstance(t, InputTape) for t in compiled.speed._deferred)  # a compiled graph is differentiated whole
     assert torch.equal(eager.storage.actions, compiled.storage.actions)  # the same trajectory was sampled
     assert abs(l_eager["loss"] - l_comp["loss"]) <= 1e-4 * max(1.0, abs(l_eager["loss"]))
     assert torch.allclose(g_eager, g_comp, rtol=1e-3, atol=1e-5)
@@ -90,15 +92,15 @@ def test_auto_compiles_long_runs_only():
 
 def test_threads_zero_starts_from_the_free_cores_and_keeps_deciding(test_dataset, monkeypatch):
     """threads=0: the trainer starts with the cores other processes leave free and hands the rest to the governor."""
-    import mtnav.train.batched as batched
+    import mtnav.speed.hardware as hardware
 
     before = torch.get_num_threads()
-    monkeypatch.setattr(batched, "free_cores", lambda cores: 1)  # another process keeps the other core busy
+    monkeypatch.setattr(hardware, "free_cores", lambda cores: 1)  # another process keeps the other core busy
     try:
         t = BatchedTrainer(train_config("quick", [f"data={test_dataset}", *[o for o in TINY if o != "threads=1"],
                                                   "threads=0"]))
         assert torch.get_num_threads() == 1 and t.governor is not None and t.governor.threads == 1
-        assert t.governor.max_threads == batched.default_threads(1)
+        assert t.governor.max_threads == hardware.default_threads(1)
         fixed = BatchedTrainer(train_config("quick", [f"data={test_dataset}", *TINY]))
         assert fixed.governor is None and torch.get_num_threads() == 1
     finally:
