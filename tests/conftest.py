@@ -13,7 +13,25 @@ import numpy as np
 import pytest
 
 REPO = Path(__file__).resolve().parents[1]
+TIERS = ("slow", "data")  # the end-to-end tier: `python -m pytest --all` (CI runs it too)
 SHARED_THOR = REPO.parent / "shared" / "data" / "thor"
+
+
+def pytest_addoption(parser: pytest.Parser) -> None:
+    parser.addoption("--all", action="store_true",
+                     help="also run the end-to-end tier (tests marked slow or data: trainings, reports, builds)")
+
+
+def pytest_collection_modifyitems(config: pytest.Config, items: list[pytest.Item]) -> None:
+    """``python -m pytest`` is the fast tier; ``--all`` (or any ``-m``) decides otherwise."""
+    if config.getoption("--all") or config.option.markexpr:
+        return
+    keep, drop = [], []
+    for item in items:
+        (drop if any(item.get_closest_marker(m) for m in TIERS) else keep).append(item)
+    if drop:
+        config.hook.pytest_deselected(items=drop)
+        items[:] = keep
 
 
 @pytest.fixture(scope="session", autouse=True)

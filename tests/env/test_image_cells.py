@@ -174,6 +174,7 @@ def test_training_on_cells_follows_training_on_maps(test_dataset):
         torch.testing.assert_close(q, p, rtol=1e-4, atol=1e-5, msg=name)
 
 
+@pytest.mark.slow
 def test_a_run_resumes_in_the_other_form(test_dataset, tmp_path):
     opts = [f"data={test_dataset}", "rollout=5", "num_envs=4", "progress=false", "threads=1", "compile=off",
             "val_episodes=2", "val_envs=4"]
@@ -214,6 +215,7 @@ def test_the_deferred_tape_gives_the_direct_gradient(pooled):
     torch.testing.assert_close(grad(defer=True), expected, rtol=1e-5, atol=1e-5)
 
 
+@pytest.mark.slow
 def test_evaluation_on_cells_scores_as_on_maps(test_dataset):
     """A policy agent evaluated on 12 val episodes: with the maps as cells (what `mtnav eval` and validation use
     on compact data) every episode's actions and metrics are those of the dense run."""

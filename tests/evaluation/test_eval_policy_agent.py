@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import pytest
+
 import json
 import subprocess
 import sys
@@ -15,6 +17,7 @@ from mtnav.models.policy import build_policy
 from mtnav.models.presets import preset_config
 
 
+@pytest.mark.slow
 def test_checkpoint_evaluates_through_the_cli(test_dataset, tmp_path):
     torch.manual_seed(0)
     ckpt = save_checkpoint(tmp_path / "mt.pt", build_policy(preset_config("small")), {"name": "mt-small"})

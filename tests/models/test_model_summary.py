@@ -61,6 +61,7 @@ def test_zero_shot_summary_without_embeddings_says_so(capsys) -> None:
     assert "random placeholders" in out and json.loads(out.strip().splitlines()[-1])["zero_shot"] is True
 
 
+@pytest.mark.slow
 def test_bench_reports_the_figures(capsys) -> None:
     figures = bench_model("small", quick=True)
     assert figures["threads"] == 2 and figures["forward_ms_b1"] > 0

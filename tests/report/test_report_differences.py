@@ -11,6 +11,7 @@ from mtnav.report.differences import ROWS, Row, block, default_of, readme_block,
 README = Path(__file__).resolve().parents[2] / "README.md"
 
 
+@pytest.mark.slow
 def test_every_stated_default_is_the_code_s() -> None:
     assert stale_rows() == []
     assert sum(len(r.checks) for r in ROWS) >= 25  # the rows that name an option are all checked

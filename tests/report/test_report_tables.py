@@ -149,6 +149,7 @@ def _write_evals(out, evals) -> None:
             write_results(eval_path(out, Job(exp, seed)), results)
 
 
+@pytest.mark.slow
 def test_the_report_files_complete_then_partial(evals, tmp_path) -> None:
     """Written from the evaluations on disk: every table and the figures drawn from them; a partial report (one
     experiment asked for) goes beside the complete one and never replaces it."""
@@ -175,6 +176,7 @@ def test_the_report_files_complete_then_partial(evals, tmp_path) -> None:
     assert (out / "report.md").read_bytes() == before
 
 
+@pytest.mark.slow
 def test_left_out_zero_shot_is_said(evals, tmp_path) -> None:
     kept = {e: r for e, r in evals.items() if not e.startswith("mt_zs")}
     _write_evals(tmp_path, kept)
@@ -217,6 +219,7 @@ def test_no_train_refuses_missing_runs(tmp_path) -> None:
     assert _preflight(tmp_path, "random") == "eval"  # nothing to train
 
 
+@pytest.mark.slow
 def test_mismatched_runs_are_refused(tmp_path) -> None:
     _fake_run(tmp_path, "doa", 0, as_experiment="mt")  # a run of another experiment where DOA's should be
     with pytest.raises(ExperimentError, match=r"runs/doa/seed0: this run was trained with another model .*thinkings"):
@@ -310,6 +313,7 @@ def test_tables_are_titled_with_the_split_the_evaluations_ran_on(evals) -> None:
     assert not any("Evaluated on" in n for t in all_tables(evals, {}) for n in t.notes)  # the paper's splits
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("where", ["figure", "markdown"])
 def test_a_full_disk_stops_the_report_and_keeps_the_last_one(evals, tmp_path, monkeypatch, where) -> None:
     """A figure or the Markdown that does not fit is one DiskFullError naming the file (not a failure listed in a

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import pytest
+
 import torch
 
 from mtnav.speed.lstm_tape import InputTape
@@ -21,6 +23,7 @@ def _one_update(data, compile_mode: str) -> tuple[BatchedTrainer, torch.Tensor, 
     return t, torch.cat([p.grad.flatten() for p in t.policy.parameters()]), losses
 
 
+@pytest.mark.slow
 def test_compiled_step_gives_the_eager_gradient(test_dataset):
     """Same seed, same rollout: the actions, the losses and the gradient agree (to float reassociation: 1e-4)."""
     eager, g_eager, l_eager = _one_update(test_dataset, "off")
@@ -107,6 +110,7 @@ def test_threads_zero_starts_from_the_free_cores_and_keeps_deciding(test_dataset
         torch.set_num_threads(before)
 
 
+@pytest.mark.slow
 def test_a_compiled_run_reports_its_compile_time(test_dataset, tmp_path, caplog):
     """A fresh machine spends minutes of its first update compiling: the run says so, in its log and its summary."""
     import json

@@ -44,6 +44,7 @@ def test_state_dict_has_torchvision_names_and_shapes():
     assert not any(k.startswith("layer1.0.downsample") for k in sd)  # 64 -> 64 at stride 1 needs none
 
 
+@pytest.mark.slow
 def test_load_strict_and_layer4_output(weights):
     path, sd = weights
     model = load_resnet18(path)
@@ -145,6 +146,7 @@ def test_ground_truth_rows_from_standin_metadata():
         GroundTruthDetector().detect(ev.frame[None], [ev])
 
 
+@pytest.mark.slow
 def test_crawl_with_extractors_stores_each_state_features(weights):
     path, _ = weights
     resnet = ResNet18Extractor.from_file(path, batch_size=16)

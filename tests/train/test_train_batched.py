@@ -38,6 +38,7 @@ def test_a_few_hundred_steps_change_the_parameters(test_dataset, trainer):
     assert torch.equal(t.storage.masks[1:], 1 - t.storage.dones[:-1])  # an ended episode resets the LSTM
 
 
+@pytest.mark.slow
 def test_run_folder_and_resume_equal_uninterrupted(test_dataset, tmp_path):
     full = train(_cfg(test_dataset, "total_steps=480", "ckpt_interval=240"), tmp_path / "full")
     for sub in ("checkpoints", "tb", "metrics", "config.yaml"):
@@ -143,6 +144,7 @@ def _steps(path):
     return [json.loads(line)["step"] for line in path.read_text().splitlines()]
 
 
+@pytest.mark.slow
 def test_resume_cuts_the_logs_back_to_the_checkpoint(test_dataset, tmp_path):
     """Killed after logging past its last checkpoint, a resumed run logged those steps again: each step once."""
     run = tmp_path / "run"
@@ -157,6 +159,7 @@ def test_resume_cuts_the_logs_back_to_the_checkpoint(test_dataset, tmp_path):
     assert _steps(run / "metrics" / "val.jsonl") == [160, 320]
 
 
+@pytest.mark.slow
 def test_resume_falls_back_to_the_newest_intact_checkpoint(test_dataset, tmp_path):
     run = tmp_path / "run"
     cfg = _cfg(test_dataset, "total_steps=320", "ckpt_interval=160", "keep_last=10")
@@ -201,6 +204,7 @@ def _train_rows(run):
     return [{k: v for k, v in r.items() if k != "fps"} for r in rows]
 
 
+@pytest.mark.slow
 def test_a_resumed_run_logs_the_rows_of_the_uninterrupted_one(test_dataset, tmp_path):
     """The episode window behind the logged curves is in the checkpoint: stopped at step 240 (or killed just after
     its checkpoint there) and resumed, a run logs every later ``train.jsonl`` row as the uninterrupted run did,
@@ -225,6 +229,7 @@ def test_a_resumed_run_logs_the_rows_of_the_uninterrupted_one(test_dataset, tmp_
     assert _train_rows(killed) == expected
 
 
+@pytest.mark.slow
 def test_a_window_left_to_the_run_closes_at_its_share_of_the_steps(test_dataset, tmp_path, monkeypatch):
     """rma_episodes=0: R_MA is paid in the episodes started before 1/15 of the run's steps (100 of 1,500)."""
     cfg = _cfg(test_dataset, "total_steps=1500", "rma_episodes=0")

@@ -130,6 +130,7 @@ def test_run_folder_errors_are_one_line_and_come_before_anything_is_written(tmp_
         train_config("quick", ["trainer=a3c", "device=cuda"])
 
 
+@pytest.mark.slow
 def test_resume_takes_the_runs_own_data_and_options_may_follow_the_flags(tmp_path, monkeypatch, capsys,
                                                                         test_dataset):
     """``train quick --run-dir R --resume`` used the preset's data=data/ithor instead of the run's; and key=value

@@ -93,6 +93,7 @@ TINY = ["num_envs=8", "rollout=10", "val_episodes=2", "val_envs=4", "progress=fa
 RULED = ["val_interval=80", "ckpt_interval=80", "plateau_window=240", "plateau_delta=2", "keep_last=10"]
 
 
+@pytest.mark.slow
 def test_a_run_stops_where_its_scripted_curve_flattens_and_a_resume_keeps_the_curve(test_dataset, tmp_path,
                                                                                      monkeypatch):
     # val SR 10, 30, 31, 31.5, 31.8 at steps 80..400 (8 envs x 10 steps an update): at 400 the best (31.8) is

@@ -107,6 +107,7 @@ def test_unrecorded_episode_is_refused():
         RecordedEpisode.from_dict({"episode_id": "kitchen/0", "ep_length": 3})
 
 
+@pytest.mark.slow
 def test_viz_cli_draws_a_checkpoint_episode(test_dataset, tmp_path, capsys):
     import torch
 
