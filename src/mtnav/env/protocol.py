@@ -4,12 +4,13 @@
 what the agent detects there, whether the action was a collision, whether the target now counts as seen, what the
 reward is and whether the episode is cut off; :func:`episode_record` is what an ended episode is scored from. The
 single env and the vector env both step through these functions (as through ``transition``), so the rules live
-once. Inputs may be Python scalars (the single env's hot path: the arithmetic then stays in Python) or numpy
-arrays of a common shape (the vector env); outputs follow.
+once. Inputs may be Python scalars (the single env's hot path: the arithmetic then stays in Python, about five
+times cheaper than on numpy scalars) or numpy arrays of a common shape (the vector env); outputs follow.
 """
 
 from __future__ import annotations
 
+import functools
 from typing import Any, NamedTuple
 
 import numpy as np
@@ -43,7 +44,7 @@ def outcome(cfg: TaskConfig, meta: Any, action: Any, collided: Any, success: Any
     is_move = action != DONE
     revisit = is_move & (collided == 0) & was_visited
     hit = cfg.obstacle_hits(action, collided)
-    detected = conf > cfg.seen_threshold
+    detected = conf > _as_float32(cfg.seen_threshold)
     reward = total_reward(cfg.rewards, meta, action, hit, success, revisit, detected, visible, located,
                           dist_before, dist_after)
     return Outcome(hit, collided & (action == MOVE_AHEAD), revisit, detected, detected | visible, reward,
@@ -52,7 +53,14 @@ def outcome(cfg: TaskConfig, meta: Any, action: Any, collided: Any, success: Any
 
 def seen_at_start(cfg: TaskConfig, conf: Any, visible: Any) -> Any:
     """Whether an episode's first state already counts as having seen the target (its first frame is then 0)."""
-    return (conf > cfg.seen_threshold) | visible
+    return (conf > _as_float32(cfg.seen_threshold)) | visible
+
+
+@functools.lru_cache(maxsize=16)
+def _as_float32(threshold: float) -> float:
+    """The threshold as float32 holds it, as a Python float: a float32 confidence then compares alike whether it
+    comes as a Python float (cheap arithmetic) or in a float32 array (which rounds the threshold so)."""
+    return float(np.float32(threshold))
 
 
 def episode_record(scene: TaskScene, target: int, start: int, actions: np.ndarray, states: np.ndarray,

@@ -149,7 +149,7 @@ class ObjectNavEnv(gym.Env):
         obs, box, conf, pose = self._observe(spec.start, True)
         self.memory.reset_one(0, pose, box, conf)
         obs.update(self.memory.arrays(0))
-        if seen_at_start(self.config, conf, bool(self._vis_col[spec.start])):
+        if seen_at_start(self.config, float(conf), bool(self._vis_col[spec.start])):
             self._first_seen = 0
         self._t0 = time.perf_counter()
         return obs, self._info(False, False)
@@ -164,8 +164,8 @@ class ObjectNavEnv(gym.Env):
         obs, box, conf, pose = self._observe(ns, not collided)
         located = self._first_seen != NEVER
         t = len(self._actions) + 1
-        dist = self._dist_row  # the confidence stays float32, compared as the vector env compares it
-        out = outcome(self.config, self._meta, a, collided, success, ns in self._visited, conf,
+        dist = self._dist_row  # Python scalars in: the protocol's arithmetic stays cheap
+        out = outcome(self.config, self._meta, a, collided, success, ns in self._visited, float(conf),
                       bool(self._vis_col[ns]), located, int(dist[s]), int(dist[ns]), t, self._max_steps)
         self._visited.add(ns)
         self.memory.observe_one(0, pose, box, conf, out.bump)
