@@ -19,7 +19,7 @@ from mtnav.offline.writer import dense_from_store, write_scene
 from mtnav.perception.features import scene_salt
 from mtnav.speed.cell_tape import CellTape
 from mtnav.thinking.cells import CELLS, CellInput, cell_key
-from mtnav.train.config import train_config
+from mtnav.train.presets import train_config
 from mtnav.train.envs import open_dataset, train_scenes
 from mtnav.train.run import train
 from offline_support import compact_for, small_scene, tables

@@ -9,7 +9,7 @@ import torch
 from mtnav.speed.lstm_tape import InputTape
 from mtnav.train.batched import BatchedTrainer
 from mtnav.speed.compile import AUTO_MIN_STEPS, PolicyStep, compile_clock, wants_compile
-from mtnav.train.config import train_config
+from mtnav.train.presets import train_config
 
 TINY = ["num_envs=8", "rollout=10", "val_episodes=2", "val_envs=4", "progress=false", "threads=1",
         "lstm_hidden=32", "fusion_channels=4", "total_steps=80", "dropout=0"]

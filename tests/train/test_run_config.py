@@ -10,9 +10,9 @@ import yaml
 
 from mtnav.config.task import TaskConfig
 from mtnav.train.config import (
-    TrainConfig, TrainConfigError, from_run_tree, read_config, run_tree, train_config, with_items,
-    write_config,
+    TrainConfig, TrainConfigError, from_run_tree, read_config, run_tree, with_items, write_config,
 )
+from mtnav.train.presets import train_config
 
 
 def test_every_section_is_set_by_path_or_by_name():

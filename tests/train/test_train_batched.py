@@ -8,7 +8,7 @@ import torch
 from mtnav.models.checkpoint import CheckpointError, load_checkpoint
 from mtnav.train.batched import BatchedTrainer
 from mtnav.train.common import TrainingError
-from mtnav.train.config import train_config
+from mtnav.train.presets import train_config
 from mtnav.train.run import train
 from mtnav.train.state import checkpoint_files, load_train_state
 

@@ -7,7 +7,8 @@ import json
 import pytest
 
 from mtnav.train import bookkeeping
-from mtnav.train.config import TrainConfigError, train_config
+from mtnav.train.config import TrainConfigError
+from mtnav.train.presets import train_config
 from mtnav.train.run import train
 from mtnav.train.stopping import PlateauRule, stop_reason
 

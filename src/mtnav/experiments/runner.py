@@ -60,7 +60,7 @@ def train_config_for(exp: Experiment, budget: Budget, seed: int, out: Path, thre
 
     ``embeddings`` (a GloVe file or ``minilm``) is the class-embedding source of zero-shot experiments.
     """
-    from mtnav.train.config import train_config
+    from mtnav.train.presets import train_config
 
     data = budget.datasets[exp.dataset].folder(out)
     items = [f"model={exp.model}", f"name={exp.name}", f"seed={seed}", f"data={data}", "progress=false",

@@ -38,7 +38,8 @@ def default_of(option: str) -> Any:
         return getattr(preset_config("mt"), name)
     if scope in ("paper", "quick", "train"):
         from mtnav.options import flat
-        from mtnav.train.config import TrainConfig, run_tree, train_config
+        from mtnav.train.config import TrainConfig, run_tree
+        from mtnav.train.presets import train_config
 
         cfg = TrainConfig(total_steps=1) if scope == "train" else train_config(scope)
         found = [v for path, v in flat(run_tree(cfg)[0]).items() if path.rpartition(".")[2] == name]

@@ -6,7 +6,7 @@ import argparse
 import json
 import os
 
-from mtnav.train.config import train_preset_names  # torch-free
+from mtnav.train.presets import train_preset_names  # torch-free
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -41,7 +41,8 @@ def register(sub: argparse._SubParsersAction) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    from mtnav.train.config import TrainConfigError, item_fields, train_config
+    from mtnav.train.config import TrainConfigError, item_fields
+    from mtnav.train.presets import train_config
     from mtnav.train.launch import launch_ranks, tie_rank_to_launcher
     from mtnav.train.run import train
 
@@ -70,7 +71,8 @@ def run(args: argparse.Namespace) -> int:
 def run_show(args: argparse.Namespace) -> int:
     from pathlib import Path
 
-    from mtnav.train.config import read_config, show_config, train_config, with_items
+    from mtnav.train.config import read_config, show_config, with_items
+    from mtnav.train.presets import train_config
 
     folder = Path(args.preset)
     if (folder / "config.yaml").is_file():
