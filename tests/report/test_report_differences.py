@@ -35,3 +35,26 @@ def test_defaults_are_read_from_each_config() -> None:
     assert default_of("rewards.success") == 5.0 and default_of("memory.tomg_capacity") == 27
     with pytest.raises(KeyError, match="unknown option scope in 'colour.red'"):
         default_of("colour.red")
+
+
+def test_every_switch_of_the_table_can_be_set():
+    """Each `key=value` a row names as its switch is an option of `mtnav train` (placeholders N, C, P filled in,
+    each alternative of a|b tried), so the table never names a switch the command line refuses."""
+    import re
+
+    from mtnav.report.differences import ROWS
+    from mtnav.train.presets import train_config
+
+    filled = {"N": "7", "C": "0.5", "P": "0.1"}
+    items = set()
+    for row in ROWS:
+        for chunk in re.findall(r"`([^`]+)`", row.switch):
+            if chunk.startswith(("mtnav", "-")):
+                continue
+            for token in chunk.split():
+                key, sep, value = token.partition("=")
+                if sep and not key.startswith("-"):
+                    items.update(f"{key}={filled.get(v, v)}" for v in value.split("|"))
+    assert len(items) >= 20  # the table names switches at all: the parse above found them
+    for item in sorted(items):
+        train_config("quick", [item])  # raises, naming the option, if the command line refused it

@@ -195,7 +195,8 @@ def table3(evals: Evals, missing: dict[str, list[str]]) -> Table:
     for label, exp, paper_name in COMPARISON:
         ours = _ours(label, evals, exp, keys, missing)
         robo = _ours(label, evals, "robothor_" + exp, keys, missing)
-        rows.append(Row(label, ours.cells + robo.cells, "ours", [], ours.missing + robo.missing))
+        where = [f"iTHOR {m}" for m in ours.missing] + [f"RoboTHOR {m}" for m in robo.missing]
+        rows.append(Row(label, ours.cells + robo.cells, "ours", [], where))
         if paper_name:
             p7, p8 = paper.TABLE7[paper_name], paper.TABLE8[paper_name]
             rows.append(Row("paper", [p7.get(k) for k in keys] + [p8.get(k) for k in keys], "paper"))
