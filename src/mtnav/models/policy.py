@@ -28,7 +28,7 @@ from mtnav.contracts import CONFIDENCE_COLUMN, GRID, OBJECTS_SHAPE, TARGET_INDIC
 from mtnav.config.model import ConfigError, ModelConfig
 from mtnav.models.recurrent import StackedLSTM, State
 from mtnav.thinking import InputSpec, MultipleThinkingCollaboration, get_thinking
-from mtnav.thinking.cells import CELLS, CellInput
+from mtnav.thinking.cells import CELLS, CellInput, cell_inputs
 
 Extras = dict[str, dict[str, torch.Tensor]]
 
@@ -87,10 +87,7 @@ class ThinkingPolicy(nn.Module):
         """What the thinkings map the cell table ``(R, 512)`` to, to read maps given as ``image_cells``
         (:mod:`mtnav.thinking.cells`): a :class:`~mtnav.thinking.cells.CellTape` reads it for each step's cells.
         Compute it again after each weight update (it holds projections by the current weights)."""
-        out: dict[str, CellInput] = {}
-        for encoder in self.encoders.values():
-            out.update(encoder.cell_inputs(table))
-        return out
+        return cell_inputs(self.encoders.values(), table)
 
     def check_observation(self, obs: dict[str, torch.Tensor]) -> None:
         missing = [key for key in self.required_inputs if key not in obs and not (key == "image" and CELLS in obs)]

@@ -1,9 +1,9 @@
 """Everything that makes training fast, behind one seam (:class:`~mtnav.speed.path.SpeedPath`).
 
-The batched trainer calls the seam and nothing else of it. What the models keep is small and optional: a thinking
-that maps the image linearly may declare that map (``cell_inputs``, :mod:`mtnav.thinking.cells`) and read its rows
-where they are given, and the LSTM lets an attached tape run its steps. ``speed=plain`` trains through the same
-calls without any of it.
+The batched trainer calls the seam and nothing else of it. The thinkings never see it: an encoder reads the image
+through a reader that says how (a pointwise linear map, or the spatial mean: :mod:`mtnav.thinking.cells`), a fact
+of the model from which the cell tape derives what to gather; the LSTM lets an attached tape run its steps.
+``speed=plain`` trains through the same calls without any of it.
 
 - :mod:`~mtnav.speed.path`: the seam;
 - :mod:`~mtnav.speed.compile`: the policy step, eager or ``torch.compile``-d;

@@ -20,7 +20,6 @@ from torch import nn
 
 from mtnav.contracts import (GRID, POSE_WIDTH, EpisodeMetric, Option, RewardTerm, ThinkingSpec, register_metric,
                              register_reward_term, register_spec, thinking_spec)
-from mtnav.thinking.cells import CellInput
 
 if TYPE_CHECKING:  # the config imports this module, never the other way round at run time
     from mtnav.config.model import ModelConfig
@@ -51,11 +50,6 @@ class ThinkingEncoder(nn.Module):
 
     def forward(self, obs: dict[str, torch.Tensor]) -> torch.Tensor:  # pragma: no cover - abstract
         raise TypeError(f"{type(self).__name__} must implement forward(obs)")
-
-    def cell_inputs(self, table: torch.Tensor) -> dict[str, CellInput]:
-        """What this encoder maps the cell table ``(R, 512)`` to, by its current weights, to read maps given as
-        cells (:mod:`mtnav.thinking.cells`); none by default (an encoder that does not read the image)."""
-        return {}
 
 
 class Thinking(ABC):

@@ -11,7 +11,7 @@ word embedding. It is computed as ``W_img x + W_tgt e`` (the 1x1 convolution of 
 materialising the tiled map).
 
 Given the map as cells (:mod:`mtnav.thinking.cells`), the convolution maps the cell table once per weight update
-(:meth:`IntuitionEncoder.cell_inputs`) and a step gathers its 49 cells' rows: the same numbers without the map.
+(its reader, :class:`~mtnav.thinking.cells.ProjectedImage`) and a step gathers its 49 cells' rows: the same numbers without the map.
 """
 
 from __future__ import annotations
@@ -64,20 +64,14 @@ class IntuitionEncoder(ThinkingEncoder):
     def __init__(self, channels: int, dropout: float, cfg: ModelConfig | None = None) -> None:
         super().__init__(channels)
         self.conv = PointwiseConv(IMAGE_CHANNELS, channels)
+        self.image = cells.ProjectedImage(INTUITION.name, self.conv)
         self.cfg = cfg if cfg is not None and cfg.intuition_target else None
         # the target columns of the 1x1 convolution over [image; tiled target]
         self.target = nn.Linear(target_code_size(cfg), channels, bias=False) if self.cfg is not None else None
         self.dropout = FastDropout(dropout)
 
-    def cell_inputs(self, table: torch.Tensor) -> dict[str, cells.CellInput]:
-        return {INTUITION.name: cells.CellInput(F.linear(table, self.conv.weight, self.conv.bias))}
-
     def forward(self, obs: dict[str, torch.Tensor]) -> torch.Tensor:
-        key = cells.cell_key(INTUITION.name)
-        if key in obs:
-            x = cells.as_map(obs[key])
-        else:
-            x = self.conv(obs["image"])
+        x = self.image.read(obs)
         if self.target is not None:
             x = x + self.target(target_code(obs, self.cfg)).to(x.dtype)[:, :, None, None]
         return self.dropout(torch.relu(x))

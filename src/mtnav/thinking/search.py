@@ -120,9 +120,7 @@ class SearchEncoder(ThinkingEncoder):
         self.object_map = nn.Linear(OBJECT_ROW_DIM, GRID * GRID)  # W^ST: one object row -> one 7x7 channel
         self.attention = DirectedObjectAttention(cfg)
         self.dropout = FastDropout(cfg.dropout)
-
-    def cell_inputs(self, table: torch.Tensor) -> dict[str, cells.CellInput]:
-        return {POOLED: cells.CellInput(table, pooled=True)}  # the pooled map is the mean of its cells' rows
+        self.image = cells.PooledImage(POOLED)
 
     def forward(self, obs: dict[str, torch.Tensor]) -> torch.Tensor:
         objects = obs["objects"]
@@ -131,8 +129,7 @@ class SearchEncoder(ThinkingEncoder):
         if self.cfg.zero_shot:
             similarity = self.attention.similarity(target)
             objects = torch.cat((objects[..., :TARGET_INDICATOR_COLUMN], similarity[..., None]), dim=-1)
-        key = cells.cell_key(POOLED)
-        pooled = obs[key] if key in obs else obs["image"].mean((2, 3))
+        pooled = self.image.read(obs)
         weights = self.attention(pooled, objects, target, similarity)  # (B, 22)
         rows = torch.relu(self.object_map(objects)) * weights[..., None]  # (B, 22, 49)
         return self.dropout(rows.view(-1, NUM_CLASSES, GRID, GRID))
