@@ -95,6 +95,6 @@ def cell_inputs(encoders: Iterable[nn.Module], table: torch.Tensor) -> dict[str,
     out: dict[str, CellInput] = {}
     for encoder in encoders:
         for reader in vars(encoder).values():
-            if isinstance(reader, (ProjectedImage, PooledImage)):
+            if isinstance(reader, ImageReader):
                 out[reader.name] = reader.cell_input(table)
     return out
