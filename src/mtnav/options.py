@@ -87,24 +87,24 @@ def parse_items(values: Tree, kinds: Tree, items: Iterable[str] | Mapping[str, A
     paths = leaf_paths(kinds)
     short = _short_names(paths, aliases or {})
     pairs = items.items() if isinstance(items, Mapping) else (_split_item(item, what) for item in items)
-    dotlist: list[str] = []
-    typed: list[tuple[str, Any]] = []
-    given: dict[str, str] = {}
-    for key, value in pairs:
-        path = _resolve(key, paths, short, what)
-        given[path] = key
-        if isinstance(value, str) and paths[path] is not str:  # a string is taken as it is, never parsed
-            dotlist.append(f"{path}={_normal_text(paths[path], value)}")
-        else:
-            typed.append((path, list(value) if isinstance(value, tuple) else value))
-    schema = OmegaConf.structured(_dataclass_of("Config", values, kinds))
+    merged = OmegaConf.structured(_dataclass_of("Config", values, kinds))
+    given: list[str] = []
+    text: list[str] = []  # consecutive text items, merged as one dotlist (in order: a later item of a path wins)
     try:
-        merged = OmegaConf.merge(schema, OmegaConf.from_dotlist(dotlist))
-        for path, value in typed:
-            OmegaConf.update(merged, path, value, merge=False)
+        for key, value in pairs:
+            path = _resolve(key, paths, short, what)
+            given.append(path)
+            if isinstance(value, str) and paths[path] is not str:  # a string option is taken as it is, never parsed
+                text.append(f"{path}={_normal_text(paths[path], value)}")
+                continue
+            if text:
+                merged, text = OmegaConf.merge(merged, OmegaConf.from_dotlist(text)), []
+            OmegaConf.update(merged, path, list(value) if isinstance(value, tuple) else value, merge=False)
+        if text:
+            merged = OmegaConf.merge(merged, OmegaConf.from_dotlist(text))
     except OmegaConfBaseException as e:
         raise OptionError(f"{what} {e.full_key or '?'!r}: {str(e).splitlines()[0]}") from None
-    return {path: _plain(_select(merged, path)) for path in given}
+    return {path: _plain(_select(merged, path)) for path in dict.fromkeys(given)}
 
 
 def flat(tree: Mapping[str, Any], skip: Iterable[str] = (), prefix: str = "") -> dict[str, Any]:
@@ -116,7 +116,7 @@ def flat(tree: Mapping[str, Any], skip: Iterable[str] = (), prefix: str = "") ->
         if path in skip:
             continue
         if isinstance(value, Mapping):
-            out.update(flat(value, {p for p in skip}, path + "."))
+            out.update(flat(value, skip, path + "."))
         else:
             out[path] = value
     return out
