@@ -192,7 +192,7 @@ class TrainConfig:
         """The config's own shape (what checkpoints store): the training fields, ``model`` and ``model_overrides``
         (the preset and what differs from it) and ``task`` (the options a user sets, nested)."""
         d = {f.name: getattr(self, f.name) for f in dataclasses.fields(self)}
-        d["model_overrides"] = {k: list(v) if isinstance(v, tuple) else v for k, v in self.model_overrides.items()}
+        d["model_overrides"] = _lists(self.model_overrides)
         d["task"] = task_tree(self.task)[0]
         return d
 
@@ -253,13 +253,9 @@ def from_run_tree(tree: Mapping[str, Any]) -> TrainConfig:
         default = flat_options(model_tree(preset_config(preset))[0])
     except ConfigError as e:
         raise TrainConfigError(str(e)) from None
-    overrides = {k: v for k, v in given.items() if _plain(default.get(k)) != _plain(v)}
+    overrides = {k: v for k, v in given.items() if _lists(default.get(k)) != _lists(v)}
     return TrainConfig.from_dict({**(tree.get("train") or {}), "model": preset, "task": tree.get("task") or {},
                                   "model_overrides": overrides})
-
-
-def _plain(value: Any) -> Any:
-    return list(value) if isinstance(value, tuple) else value
 
 
 def with_items(cfg: TrainConfig, items: Iterable[str] | Mapping[str, Any]) -> TrainConfig:
@@ -327,6 +323,7 @@ def show_config(cfg: TrainConfig) -> str:
 
 
 def _lists(tree: Any) -> Any:
+    """Tuples as lists, in a value or a tree of them (what YAML and JSON write)."""
     if isinstance(tree, dict):
         return {k: _lists(v) for k, v in tree.items()}
     return list(tree) if isinstance(tree, tuple) else tree
