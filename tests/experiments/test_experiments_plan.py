@@ -78,9 +78,12 @@ def test_a_bad_plan_is_refused_by_key(tmp_path):
         _budget(tmp_path, BUDGET.replace("  rates:", "  speed:"))
 
 
-def test_the_shipped_plateau_budget_plans_the_issue_s_43_runs():
+def test_the_shipped_plateau_budget_plans_38_runs_tables_2_and_4_at_two_seeds():
     budget = load_budget("plateau")
     rows = plan(budget, Path("/nonexistent"))
     trained = [r for r in rows if r.state != "eval-only"]
-    assert len(trained) == 43 and all(r.state == "missing" for r in trained)
+    assert len(trained) == 38 and all(r.state == "missing" for r in trained)
+    third = {r.job.experiment for r in trained if r.job.seed == 2}
+    assert not third & {"no_mtc", "no_rma", "rma_all", "mt_zs_18_4", "mt_zs_14_8", "mt_paper"}
+    assert {"mt", "doa", "baseline", "it_st", "it_st_nt_et", "robothor_mt"} <= third
     assert {r.max_steps for r in trained if r.job.experiment != "mt_paper"} == {4_000_000}

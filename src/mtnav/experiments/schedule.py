@@ -3,7 +3,9 @@
 Order of work: the datasets are built (or found complete); every job is checked before anything runs, so a run
 folder that belongs to another experiment or dataset — or, with ``allow_train=False``, a run that does not exist —
 stops at once with an error naming it; then the jobs run, ``jobs`` at a time in worker processes (each with its
-share of the cores), longest first. A failed job never stops the others: it is counted in ``failures``. The
+share of the cores), seed by seed: every experiment's first seed before any experiment's second, so a report cut
+short over several sittings has every row at one seed fewer rather than some rows whole and others missing; within
+a seed, the longest work first. A failed job never stops the others: it is counted in ``failures``. The
 report (:mod:`mtnav.report.build`) then reads the evaluations this leaves under ``OUT``.
 """
 
@@ -26,7 +28,7 @@ from mtnav.experiments.spec import Budget, ExperimentError, load_budget, load_ex
 from mtnav.processes import die_with_parent
 
 log = logging.getLogger(__name__)
-ORDER = {"train": 0, "resume": 1, "eval": 2, "reuse": 3}  # the longest work first
+ORDER = {"train": 0, "resume": 1, "eval": 2, "reuse": 3}  # within a seed, the longest work first
 
 
 @dataclass
@@ -67,7 +69,7 @@ def prepare_datasets(budget: Budget, out: Path) -> dict[str, Path]:
 def plan_jobs(budget: Budget, out: Path, fingerprints: dict[str, str], allow_train: bool,
               only: Sequence[str] = (), left_out: Sequence[str] = (), embeddings: str | None = None,
               partial: bool = False) -> tuple[list[Job], list[tuple[Job, str]]]:
-    """Every wanted job, and those with work to do (with what: train, resume, eval), longest first.
+    """Every wanted job, and those with work to do (with what: train, resume, eval), seed by seed, longest first.
 
     Each job is checked before any runs, so a mismatched run folder stops the report here.
     """
@@ -84,8 +86,13 @@ def plan_jobs(budget: Budget, out: Path, fingerprints: dict[str, str], allow_tra
             continue  # a run not finished yet: the partial report lists it as missing
         if action != "reuse" or (_records_figure(budget, job) and not recorded_path(out, job).is_file()):
             todo.append((job, action))
-    todo.sort(key=lambda ja: ORDER[ja[1]])
+    todo.sort(key=lambda ja: (_seed_rank(budget, ja[0]), ORDER[ja[1]]))
     return wanted, todo
+
+
+def _seed_rank(budget: Budget, job: Job) -> int:
+    """The job's seed's place among its experiment's seeds (0: the first seed it runs)."""
+    return budget.seeds_of(job.experiment).index(job.seed)
 
 
 def _records_figure(budget: Budget, job: Job) -> bool:

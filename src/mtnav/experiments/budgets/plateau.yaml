@@ -4,15 +4,17 @@
 # by less than 2 points over the last 1M steps, not before 1.5M and at most 4M steps. R_MA is paid over the paper's
 # share (1/15) of the maximum, i.e. the episodes begun in the first 267k steps. The checkpoint is the best on val;
 # iTHOR is tested on 250 episodes of each room type (1,000), RoboTHOR on its 500 val episodes (it has no test
-# list), as `standard` does. Three seeds for every row; the paper-size MT is one run of a fixed 1M steps (about
-# 3.4x slower a step than `small` here), a check row. Two runs side by side, one core each.
-# plan: the compute plan's guesses before any run here has finished (then the measured rates replace them):
-# steps from the learning-curve study (MT flat from ~1M, so ~2M with the rule; the others nearer the minimum),
-# rates of one job beside another on a 2-core Xeon (the quickstart's 3,400 steps/s on 2 threads for MT; Baseline
-# and DOA relative to MT as in docs/results/task_rules).
-description: every row of the paper at its plateau (small model, stop when val SR rose < 2 points over 1M steps, 1.5M-4M; 3 seeds; paper-size MT 1M steps, 1 seed)
+# list), as `standard` does. Three seeds for Tables 1, 3/7 and RoboTHOR; two for Table 2's and Table 4's rows (the
+# issue's rule when the plan is far above ~10 hours: the first sitting measured ~1,000 steps/s a run, two side by
+# side, and MT-like runs stopping at 3-3.25M, so 43 runs came to ~14 hours); the paper-size MT is one run of a fixed
+# 1M steps (about 3.4x slower a step than `small` here), a check row. Two runs side by side, one core each; the jobs
+# run seed by seed, so a sitting cut short leaves every row at one seed fewer.
+# plan: the compute plan's guesses for an experiment none of whose runs has finished here (then its measured rate
+# replaces them), from the first sitting on a 2-core Xeon, one job beside another: the MT-like rows stopped at
+# 2.5-3.75M steps at 950-1,300 steps/s; Baseline and DOA at the 1.5M minimum, at ~4,500 and ~1,650 steps/s.
+description: every row of the paper at its plateau (small model, stop when val SR rose < 2 points over 1M steps, 1.5M-4M; 3 seeds, Tables 2 and 4 2; paper-size MT 1M steps, 1 seed)
 seeds: [0, 1, 2]
-seed_counts: {mt_paper: 1}
+seed_counts: {mt_paper: 1, no_mtc: 2, no_rma: 2, rma_all: 2, mt_zs_18_4: 2, mt_zs_14_8: 2}
 jobs: 2
 datasets:
   ithor: {path: data/ithor, split: test, episodes: 250}
@@ -30,6 +32,6 @@ experiments: [random, baseline, doa, mt, it_st, it_st_nt, it_st_nt_et, no_mtc, n
               mt_zs_14_8, robothor_random, robothor_baseline, robothor_doa, robothor_mt, mt_paper]
 figure_experiment: mt
 plan:
-  steps: {default: 2000000, baseline: 1750000, doa: 1750000, robothor_baseline: 1750000, robothor_doa: 1750000,
+  steps: {default: 3000000, baseline: 1500000, doa: 1500000, robothor_baseline: 1500000, robothor_doa: 1500000,
           mt_paper: 1000000}
-  rates: {default: 1700, baseline: 3500, robothor_baseline: 3500, doa: 2000, robothor_doa: 2000, mt_paper: 500}
+  rates: {default: 1100, baseline: 4500, robothor_baseline: 4500, doa: 1650, robothor_doa: 1650, mt_paper: 350}
