@@ -8,7 +8,7 @@ from pathlib import Path
 import pytest
 
 from mtnav.experiments.plan import plan, plan_text
-from mtnav.experiments.runner import Job, run_dir
+from mtnav.experiments.runner import Job, length_config, run_dir, stopped_short
 from mtnav.experiments.spec import ExperimentError, load_budget
 
 BUDGET = """
@@ -63,10 +63,37 @@ def test_the_plan_counts_what_is_left_at_the_measured_rate(tmp_path):
     assert rows["baseline", 0].seconds == pytest.approx(1_500_000 / 2500)
     text = plan_text(budget, list(rows.values()), jobs=2)
     # left: mt 1.25M + 1.75M, baseline 2 x 1.5M = 6.0M steps; (625 + 875 + 2 x 600) s / 2 jobs = 0.375 h
-    assert "8 runs, 1 done, 1 partial, 3 to train" in text
+    assert "8 runs, 1 done, 1 partial, 0 to extend, 3 to train" in text
     assert "expected: 6.0M env steps, about 0.4 h" in text
     # worst: mt 3.5M + 4M at 2,000/s, baseline 2 x 3M at 2,500/s: (1750 + 2000 + 2400) s / 2 = 0.85 h
     assert "worst case (every run to its maximum): 13.5M steps, 0.9 h" in text
+
+
+def _stopped(steps: int, reason: str, curve: list[tuple[int, float]] = ()) -> dict:
+    return {"steps": steps, "seconds": steps / 2000, "stop": {"reason": reason, "val_curve": [list(p) for p in curve]}}
+
+
+def test_a_finished_run_that_stopped_short_of_the_rule_is_extended(tmp_path):
+    budget, out = _budget(tmp_path), tmp_path / "out"
+    cfg = length_config(budget, "mt")  # 1M window, 2 points, not before 1.5M, at most 4M
+    flat = [(250_000 * i, 45.0) for i in range(1, 7)]  # flat to 1.5M
+    # an older rule stopped it at 1.25M (no minimum): the budget's does not stop there, it does at 1.5M
+    assert stopped_short(_stopped(1_250_000, "plateau", flat[:5]), cfg)
+    assert not stopped_short(_stopped(1_500_000, "plateau", flat), cfg)
+    assert stopped_short(_stopped(1_000_000, "total_steps"), cfg)  # a smaller cap than the budget's 4M
+    assert not stopped_short(_stopped(4_000_000, "total_steps"), cfg)
+    rising = [(250_000 * i, 10.0 * i) for i in range(1, 9)]  # stopped by a 500k window that the budget doubles
+    assert stopped_short(_stopped(2_000_000, "plateau", rising[:7] + [(2_000_000, 70.0)]), cfg)
+    # in the plan: counted from where it stopped, expected at least the minimum length
+    folder = run_dir(out, Job("mt", 0))
+    _fake_run(folder, checkpoint=1_250_000)
+    (folder / "metrics").mkdir()
+    (folder / "metrics" / "summary.json").write_text(json.dumps(_stopped(1_250_000, "plateau", flat[:5])))
+    (folder / "checkpoints" / "best.pt").write_bytes(b"")
+    row = {(r.job.experiment, r.job.seed): r for r in plan(budget, out)}["mt", 0]
+    assert row.state == "short" and row.done_steps == 1_250_000 and row.rate == 2000.0
+    assert row.expected_steps == 2_000_000  # the budget's guess: a run that stopped short is no length to go by
+    assert "1 to extend" in plan_text(budget, plan(budget, out), jobs=2)
 
 
 def test_a_bad_plan_is_refused_by_key(tmp_path):

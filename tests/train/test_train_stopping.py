@@ -5,6 +5,7 @@ from __future__ import annotations
 import json
 
 import pytest
+import torch
 
 from mtnav.train import bookkeeping
 from mtnav.train.config import TrainConfigError
@@ -117,3 +118,28 @@ def test_a_run_stops_where_its_scripted_curve_flattens_and_a_resume_keeps_the_cu
     resumed = train(cfg, tmp_path / "cut", resume=True, changed={"total_steps": 8000})
     assert resumed["steps"] == 400 and resumed["stop"]["reason"] == "plateau"
     assert resumed["stop"]["val_curve"] == summary["stop"]["val_curve"]
+
+
+@pytest.mark.slow
+def test_a_finished_run_extended_under_a_longer_rule_equals_the_run_trained_under_it(test_dataset, tmp_path,
+                                                                                       monkeypatch):
+    # val SR 10, 30, 31, 31.5, 31.8, then 90: with no minimum the run stops at 400 (as above); with min_steps=560
+    # it trains on, and the best (90 from 480) is no longer rising one window later, at 720
+    monkeypatch.setattr(bookkeeping, "Validator", _Scripted)
+    script = [0.10, 0.30, 0.31, 0.315, 0.318, 0.9]
+    base = [f"data={test_dataset}", *TINY, *RULED, "total_steps=8000"]
+    _Scripted.script, _Scripted.calls = script, 0
+    longer = train(train_config("quick", [*base, "min_steps=560"]), tmp_path / "longer")
+    assert longer["steps"] == 720 and longer["stop"]["reason"] == "plateau"
+    _Scripted.calls = 0
+    short = train(train_config("quick", base), tmp_path / "short")
+    assert short["steps"] == 400
+    # its stop checkpoint as older code wrote it, without the training time: the finished run's summary gives it
+    stop_ckpt = tmp_path / "short" / "checkpoints" / "ckpt-000000000400.pt"
+    payload = torch.load(stop_ckpt, weights_only=True)
+    payload["extra"].pop("train_seconds")
+    torch.save(payload, stop_ckpt)
+    extended = train(train_config("quick", base), tmp_path / "short", resume=True, changed={"min_steps": 560})
+    assert extended["steps"] == 720 and extended["stop"]["val_curve"] == longer["stop"]["val_curve"]
+    assert extended["param_digest"] == longer["param_digest"]  # the resume is exact: the same weights
+    assert extended["seconds"] == pytest.approx(short["seconds"] + extended["sitting_seconds"])  # both sittings

@@ -6,16 +6,17 @@ length where the experiment's finished runs stopped, else the budget's guess (``
 learning-curve study), and also states the worst case, every run to its maximum. The rate of a run is measured where it can be: finished runs of the same experiment under
 ``OUT`` (their ``steps / seconds``), else the budget's ``plan.rates`` (env steps/s of one job beside the others,
 measured on the machine the budget was written for). A finished run counts nothing; a partial one counts what is
-left after its last checkpoint.
+left after its last checkpoint, and so does a finished run that stopped short of the budget's rule (``short``: it
+is extended). No run is expected to stop before the rule's ``min_steps``.
 """
 
 from __future__ import annotations
 
-import json
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Any
 
-from mtnav.experiments.runner import Job, run_dir, run_state
+from mtnav.experiments.runner import Job, length_config, read_summary, run_dir, run_state, stopped_short
 from mtnav.experiments.spec import Budget, load_experiment
 
 DEFAULT_RATE = 1500.0  # env steps/s of one job, when neither the budget nor a finished run says
@@ -24,7 +25,7 @@ DEFAULT_RATE = 1500.0  # env steps/s of one job, when neither the budget nor a f
 @dataclass(frozen=True)
 class PlannedRun:
     job: Job
-    state: str  # missing | partial | done | eval-only
+    state: str  # missing | partial | short (finished, to be extended) | done | eval-only
     done_steps: int  # steps already trained (the newest checkpoint's, or the finished run's)
     expected_steps: int  # the plan's guess of the run's whole length
     max_steps: int
@@ -40,13 +41,6 @@ class PlannedRun:
         return max(self.max_steps - self.done_steps, 0) / self.rate if self.state not in ("done", "eval-only") else 0.0
 
 
-def _summary(folder: Path) -> dict | None:
-    try:
-        return json.loads((folder / "metrics" / "summary.json").read_text())
-    except (OSError, ValueError):
-        return None
-
-
 def _checkpoint_step(folder: Path) -> int:
     from mtnav.train.state import checkpoint_files
 
@@ -54,17 +48,14 @@ def _checkpoint_step(folder: Path) -> int:
     return max((s for s, _ in files), default=0)
 
 
-def _options(budget: Budget, experiment: str) -> dict:
-    return {**budget.train_options, **budget.experiment_options.get(experiment, {})}
-
-
-def finished(budget: Budget, out: Path, experiment: str) -> tuple[list[int], float | None]:
-    """Where the finished runs of ``experiment`` under ``out`` stopped (the plan's length for its other seeds),
-    and their mean env steps/s (None: none finished yet)."""
-    found = [s for s in (_summary(run_dir(out, Job(experiment, seed))) for seed in budget.seeds_of(experiment))
+def finished(budget: Budget, out: Path, experiment: str, cfg: Any = None) -> tuple[list[int], float | None]:
+    """Where the finished runs of ``experiment`` under ``out`` stopped (the plan's length for its other seeds;
+    those that stopped short of ``cfg``'s rule do not count), and their mean env steps/s (None: none finished)."""
+    found = [s for s in (read_summary(run_dir(out, Job(experiment, seed))) for seed in budget.seeds_of(experiment))
              if s and s.get("steps")]
     rates = [float(s["steps"]) / float(s["seconds"]) for s in found if s.get("seconds")]
-    return [int(s["steps"]) for s in found], (sum(rates) / len(rates) if rates else None)
+    lengths = [int(s["steps"]) for s in found if cfg is None or not stopped_short(s, cfg)]
+    return lengths, (sum(rates) / len(rates) if rates else None)
 
 
 def plan(budget: Budget, out: Path, only: list[str] | None = None, left_out: list[str] | None = None
@@ -75,11 +66,12 @@ def plan(budget: Budget, out: Path, only: list[str] | None = None, left_out: lis
         if (only and name not in only) or (left_out and name in left_out):
             continue
         exp = load_experiment(name)
-        opts = _options(budget, name)
-        max_steps = int(opts.get("total_steps", 0))
-        lengths, measured = finished(budget, out, name)
+        cfg = length_config(budget, name) if exp.trains else None
+        max_steps = cfg.total_steps if cfg else 0
+        lengths, measured = finished(budget, out, name, cfg)
         expected = (round(sum(lengths) / len(lengths)) if lengths else
                     int(budget.plan_steps.get(name, budget.plan_steps.get("default", max_steps))))
+        expected = max(expected, cfg.min_steps) if cfg else expected
         expected = min(expected, max_steps) if max_steps else expected
         rate = measured or float(budget.plan_rates.get(name, budget.plan_rates.get("default", DEFAULT_RATE)))
         for seed in budget.seeds_of(name):
@@ -91,7 +83,9 @@ def plan(budget: Budget, out: Path, only: list[str] | None = None, left_out: lis
             state = run_state(folder)
             done = 0
             if state == "done":
-                done = int((_summary(folder) or {}).get("steps", max_steps))
+                summary = read_summary(folder) or {}
+                done = int(summary.get("steps", max_steps))
+                state = "short" if stopped_short(summary, cfg) else "done"
             elif state == "partial":
                 done = _checkpoint_step(folder)
             rows.append(PlannedRun(job, state, done, max(expected, done), max_steps, rate,
@@ -101,13 +95,14 @@ def plan(budget: Budget, out: Path, only: list[str] | None = None, left_out: lis
 
 def plan_text(budget: Budget, rows: list[PlannedRun], jobs: int) -> str:
     """The plan as a few readable lines: the runs left, their steps, and the hours at ``jobs`` side by side."""
-    pending = [r for r in rows if r.state in ("missing", "partial")]
+    pending = [r for r in rows if r.state in ("missing", "partial", "short")]
     steps = sum(max(r.expected_steps - r.done_steps, 0) for r in pending)
     worst = sum(max(r.max_steps - r.done_steps, 0) for r in pending)
     hours, worst_hours = (sum(r.seconds for r in pending) / 3600 / jobs,
                           sum(r.worst_seconds for r in pending) / 3600 / jobs)
     lines = [f"compute plan of report {budget.name!r}: {len(rows)} runs, {sum(r.state == 'done' for r in rows)} done, "
-             f"{sum(r.state == 'partial' for r in rows)} partial, {sum(r.state == 'missing' for r in rows)} to train, "
+             f"{sum(r.state == 'partial' for r in rows)} partial, {sum(r.state == 'short' for r in rows)} to extend, "
+             f"{sum(r.state == 'missing' for r in rows)} to train, "
              f"{jobs} side by side",
              f"  expected: {steps / 1e6:.1f}M env steps, about {hours:.1f} h; worst case (every run to its maximum): "
              f"{worst / 1e6:.1f}M steps, {worst_hours:.1f} h (evaluations not counted)"]

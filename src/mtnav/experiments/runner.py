@@ -8,8 +8,10 @@ Everything lands under the report folder ``OUT`` where the report looks for it::
 A run folder that exists is reused only if it is the same experiment: its model config must equal the one the
 experiment builds (thinkings, class split, sizes, ...) and it must have been trained on the same dataset (the
 fingerprint in ``experiment.json``); anything else is an error naming the folder and what differs — never silently
-mixed into a table. A run that stopped early is resumed from its last checkpoint. An evaluation is reused only if
-it was made from the same checkpoint file (sha256), dataset, split and episode count.
+mixed into a table. A run that stopped early is resumed from its last checkpoint, and a finished run that the
+budget's stopping rule would not have stopped yet (the rule was lengthened since) is extended from its last one;
+both then go on under the budget's rule. An evaluation is reused only if it was made from the same checkpoint file
+(sha256), dataset, split and episode count.
 """
 
 from __future__ import annotations
@@ -75,6 +77,42 @@ def train_config_for(exp: Experiment, budget: Budget, seed: int, out: Path, thre
     return train_config(budget.train_preset, items)
 
 
+LENGTH_OPTIONS = ("total_steps", "min_steps", "plateau_window", "plateau_delta")  # how long a run trains
+
+
+def length_config(budget: Budget, experiment: str) -> Any:
+    """The training options of ``experiment``'s runs under ``budget`` (without its model or data): enough to know
+    how long they train."""
+    from mtnav.train.presets import train_config
+
+    exp = load_experiment(experiment)
+    return train_config(budget.train_preset, [*as_items(budget.train_options), *as_items(exp.train_overrides),
+                                              *as_items(budget.experiment_options.get(experiment, {}))])
+
+
+def read_summary(folder: Path) -> dict[str, Any] | None:
+    """A run's ``metrics/summary.json`` (None: not finished, or unreadable)."""
+    try:
+        summary = json.loads((folder / "metrics" / "summary.json").read_text())
+    except (OSError, ValueError):
+        return None
+    return summary if isinstance(summary, dict) else None
+
+
+def stopped_short(summary: dict[str, Any], cfg: Any) -> bool:
+    """Whether a finished run stopped before ``cfg``'s length and stopping rule would have stopped it: it stopped
+    on a plateau that the rule no longer calls one (a larger ``min_steps``, a longer window), or at a smaller
+    ``total_steps``. A run the rule would have stopped earlier cannot be shortened and counts as finished."""
+    steps = int(summary.get("steps") or 0)
+    if cfg.total_steps and steps >= cfg.total_steps:
+        return False
+    stop = summary.get("stop") or {}
+    if stop.get("reason") == "plateau":
+        curve = [(int(s), float(sr)) for s, sr in stop.get("val_curve", [])]
+        return not cfg.plateau_rule().reached(curve)
+    return stop.get("reason") == "total_steps" and cfg.total_steps > steps
+
+
 def embedding_source(value: str) -> str:
     """``minilm`` as is; a file as its absolute path, so a run folder names the file it used wherever it is read."""
     return value if value == "minilm" else str(Path(value).resolve())
@@ -127,7 +165,8 @@ def run_state(folder: Path) -> str:
 
 def preflight(exp: Experiment, budget: Budget, job: Job, out: Path, fingerprint: str, allow_train: bool,
               embeddings: str | None = None) -> str:
-    """What ``job`` needs (``train``, ``resume``, ``eval`` or ``reuse``), checking a run it would reuse."""
+    """What ``job`` needs (``train``, ``resume``, ``extend``, ``eval`` or ``reuse``), checking a run it would
+    reuse. Without ``allow_train`` a finished run that stopped short is used as it is."""
     ds = budget.datasets[exp.dataset]
     if not exp.trains:
         key = _eval_key(None, fingerprint, ds.split, ds.episodes)
@@ -135,7 +174,10 @@ def preflight(exp: Experiment, budget: Budget, job: Job, out: Path, fingerprint:
     folder = run_dir(out, job)
     state = run_state(folder)
     if state != "missing":
-        check_run(folder, exp, train_config_for(exp, budget, job.seed, out, embeddings=embeddings), fingerprint)
+        cfg = train_config_for(exp, budget, job.seed, out, embeddings=embeddings)
+        check_run(folder, exp, cfg, fingerprint)
+        if state == "done" and allow_train and stopped_short(read_summary(folder) or {}, cfg):
+            return "extend"
     if state != "done" and not allow_train:
         raise MissingRunError(f"{job.label}: no finished run at {folder} ({state}), and --no-train forbids "
                               "training it")
@@ -188,14 +230,15 @@ def run_job(experiment: str, seed: int, budget_name: str, out: str, allow_train:
     checkpoint: Path | None = None
     if exp.trains:
         folder = run_dir(out_dir, job)
-        if action in ("train", "resume"):
+        if action in ("train", "resume", "extend"):
             cfg = train_config_for(exp, budget, seed, out_dir, threads, embeddings)
             folder.mkdir(parents=True, exist_ok=True)
             if rank0:
                 atomic_write_text(folder / "experiment.json", json.dumps(
                     {"experiment": exp.name, "source": exp.source, "budget": budget.name, "seed": seed,
                      "dataset": exp.dataset, "dataset_fingerprint": fingerprint}, indent=1) + "\n")
-            result = train(cfg, folder, resume=action == "resume", changed={"threads": threads})
+            lengths = {k: getattr(cfg, k) for k in LENGTH_OPTIONS}  # a resumed run goes on under the budget's rule
+            result = train(cfg, folder, resume=action != "train", changed={"threads": threads, **lengths})
             done["train_steps"], done["train_seconds"] = result["steps"], result["seconds"]
             if not rank0:
                 return done  # under torchrun rank 0 evaluates

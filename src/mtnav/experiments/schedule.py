@@ -28,7 +28,7 @@ from mtnav.experiments.spec import Budget, ExperimentError, load_budget, load_ex
 from mtnav.processes import die_with_parent
 
 log = logging.getLogger(__name__)
-ORDER = {"train": 0, "resume": 1, "eval": 2, "reuse": 3}  # within a seed, the longest work first
+ORDER = {"train": 0, "resume": 1, "extend": 1, "eval": 2, "reuse": 3}  # within a seed, the longest work first
 
 
 @dataclass
@@ -69,7 +69,7 @@ def prepare_datasets(budget: Budget, out: Path) -> dict[str, Path]:
 def plan_jobs(budget: Budget, out: Path, fingerprints: dict[str, str], allow_train: bool,
               only: Sequence[str] = (), left_out: Sequence[str] = (), embeddings: str | None = None,
               partial: bool = False) -> tuple[list[Job], list[tuple[Job, str]]]:
-    """Every wanted job, and those with work to do (with what: train, resume, eval), seed by seed, longest first.
+    """Every wanted job, and those with work to do (with what: train, resume, extend, eval), seed by seed, longest first.
 
     Each job is checked before any runs, so a mismatched run folder stops the report here.
     """

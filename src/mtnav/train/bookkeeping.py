@@ -12,6 +12,8 @@ from __future__ import annotations
 
 import contextlib
 import functools
+import json
+import time
 from collections.abc import Callable, Mapping
 from pathlib import Path
 from typing import Any, TypeVar
@@ -55,6 +57,8 @@ class RunBook:
         self.last_ckpt: Path | None = None
         self.validator: Validator | None = None
         self.logger: RunLogger | None = None
+        self.seconds_before = 0.0  # training time of the earlier sittings of a resumed run (its checkpoint's)
+        self.opened = time.perf_counter()
 
     def what_is_kept(self) -> str:
         """What a run stopped by a full disk still has, and how to go on."""
@@ -73,6 +77,7 @@ class RunBook:
         """Start validation and logging at ``steps`` (after :meth:`resume` has set the counters)."""
         self.validator = Validator(dataset, self.cfg, self.cfg.seed) if self.writes else None
         self.logger = RunLogger(self.run_dir, self.cfg, steps, enabled=self.main, resume=resume)
+        self.opened = time.perf_counter()
 
     def finished(self, steps: int, episodes: int) -> bool:
         """The run has reached ``total_steps`` or ``total_episodes`` (whichever is set), or its val curve has
@@ -121,7 +126,8 @@ class RunBook:
         """The part of a checkpoint's ``extra`` every trainer writes, plus the trainer's own ``more``."""
         return {"name": self.cfg.run_name, "train_config": self.cfg.to_dict(), "optimizer": optimizer.state_dict(),
                 "counters": counters, "best": self.best, "episode_stats": self.stats.state_dict(),
-                "val_curve": [list(p) for p in self.curve], **more}
+                "val_curve": [list(p) for p in self.curve],
+                "train_seconds": self.seconds_before + time.perf_counter() - self.opened, **more}
 
     def resume(self, restore: Callable[[dict[str, Any]], None]) -> dict[str, Any] | None:
         """Load the newest intact checkpoint and ``restore(payload)`` the weights and optimiser from it; returns
@@ -140,17 +146,31 @@ class RunBook:
         extra = payload["extra"]
         self.best, self.last_ckpt = extra.get("best"), path
         self.curve = [(int(s), float(sr)) for s, sr in extra.get("val_curve", [])]  # none before the rule existed
+        self.seconds_before = float(extra.get("train_seconds", self._summary_seconds(extra["counters"]["steps"])))
         if isinstance(extra.get("episode_stats"), dict):  # a checkpoint from before it was kept: an empty window
             self.stats.load_state_dict(extra["episode_stats"])
         return extra
 
+    def _summary_seconds(self, steps: int) -> float:
+        """The training time a finished run's summary gives, where it ended at ``steps`` (a checkpoint written before
+        checkpoints kept the time; 0 for a partial run of that age, whose time is not known)."""
+        try:
+            summary = json.loads((self.run_dir / "metrics" / "summary.json").read_text())
+            return float(summary["seconds"]) if int(summary["steps"]) == steps else 0.0
+        except (OSError, ValueError, KeyError, TypeError):
+            return 0.0
+
     @_says_what_is_kept
     def finish(self, record: dict[str, Any]) -> dict[str, Any]:
-        """The run's result (``record`` plus the best validation and the last checkpoint), written as its summary."""
+        """The run's result (``record`` plus the best validation and the last checkpoint), written as its summary.
+
+        ``seconds`` is the training time of every sitting of the run (a resumed run's earlier ones from its
+        checkpoint), ``sitting_seconds`` this one's."""
         from mtnav.platform import platform_info
 
         rule = self.cfg.plateau_rule()
-        out = {**record, "best_val": self.best, "checkpoint": str(self.last_ckpt) if self.last_ckpt else None,
+        seconds = {"seconds": self.seconds_before + record["seconds"], "sitting_seconds": record["seconds"]}
+        out = {**record, **seconds, "best_val": self.best, "checkpoint": str(self.last_ckpt) if self.last_ckpt else None,
                "stop": {"step": record.get("steps"), "reason": self.stopped, "rule": rule.describe(),
                         "val_curve": [list(p) for p in self.curve]},
                "platform": platform_info()}

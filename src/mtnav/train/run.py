@@ -18,9 +18,11 @@ from mtnav.errors import AlreadyExistsError, NotAFolderError
 from mtnav.train.common import latest_run_dir, new_run_dir
 from mtnav.train.config import TrainConfig, TrainConfigError, read_config, write_config
 
-# Keys a resumed run may change (how long it runs and how it reports); all else must match the run's config.
-RESUMABLE_CHANGES = ("total_steps", "total_episodes", "val_interval", "val_episodes", "ckpt_interval", "keep_last",
-                     "log_interval", "progress", "device", "threads", "data", "workers", "image_cells")
+# Keys a resumed run may change (how long it runs and how it reports); all else must match the run's config. The
+# stopping rule's keys are among them, so a finished run can be extended under a longer rule.
+RESUMABLE_CHANGES = ("total_steps", "total_episodes", "min_steps", "plateau_window", "plateau_delta", "val_interval",
+                     "val_episodes", "ckpt_interval", "keep_last", "log_interval", "progress", "device", "threads",
+                     "data", "workers", "image_cells")
 
 
 def resolve_run(cfg: TrainConfig, run_dir: str | Path | None, resume: bool, changed: dict[str, Any] | None = None,
