@@ -18,11 +18,12 @@ import pytest
 from mtnav.contracts import ROOM_GOALS, unseen_classes
 from mtnav.env.aggregate import aggregate, summarize
 from mtnav.evaluation.results import write_results
-from mtnav.experiments.runner import Job, MissingRunError, eval_path, preflight, run_dir, train_config_for
+from mtnav.experiments.runner import (Job, MissingRunError, eval_path, length_config, preflight, run_dir,
+                                     train_config_for)
 from mtnav.experiments.schedule import BudgetRun
 from mtnav.experiments.spec import ExperimentError, load_budget, load_experiment
 from mtnav.report import paper
-from mtnav.report.build import _jsonable_table, render, write_report
+from mtnav.report.build import _jsonable_table, render, run_records, runs_markdown, write_report
 from mtnav.report.markdown import table_markdown
 from mtnav.report.tables import all_tables
 from mtnav.train.config import write_config
@@ -194,6 +195,20 @@ def test_render_names_the_budget_and_the_missing(evals, tmp_path) -> None:
     assert text.startswith("# mtnav report `smoke`") and "- failed: doa seed 0: boom" in text
     assert "- mt: seeds 1, 2\n- doa: seed 1\n" in text  # the missing, by experiment
     assert "fingerprint abc" in text and "seeds: 0, 1" in text
+    text = render(BUDGET, tmp_path, all_tables(evals, {}), [], [], [], info, short=["doa seed 0"])
+    assert "**Runs still to be extended**" in text and "shorter run: doa seed 0." in text
+
+
+def test_a_run_that_stopped_short_of_the_budget_s_rule_is_flagged(tmp_path) -> None:
+    total = length_config(BUDGET, "mt").total_steps
+    for seed, steps in ((0, total // 2), (1, total)):  # cut at half its length by an older cap; run to the end
+        folder = run_dir(tmp_path, Job("mt", seed)) / "metrics"
+        folder.mkdir(parents=True)
+        (folder / "summary.json").write_text(json.dumps({"steps": steps, "seconds": 6.0, "stop": {
+            "reason": "total_steps", "val_curve": []}}))
+    rows = {r["seed"]: r for r in run_records(BUDGET, tmp_path) if r["experiment"] == "mt"}
+    assert rows[0]["short"] and not rows[1]["short"]
+    assert "total_steps (short of the budget's rule: to be extended)" in runs_markdown([rows[0]])
 
 
 # ------------------------------------------------------------------------------------- checks before any job

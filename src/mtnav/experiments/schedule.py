@@ -69,7 +69,7 @@ def prepare_datasets(budget: Budget, out: Path) -> dict[str, Path]:
 def plan_jobs(budget: Budget, out: Path, fingerprints: dict[str, str], allow_train: bool,
               only: Sequence[str] = (), left_out: Sequence[str] = (), embeddings: str | None = None,
               partial: bool = False) -> tuple[list[Job], list[tuple[Job, str]]]:
-    """Every wanted job, and those with work to do (with what: train, resume, extend, eval), seed by seed, longest first.
+    """Every wanted job, and those with work to do (train, resume, extend, eval), seed by seed, longest first.
 
     Each job is checked before any runs, so a mismatched run folder stops the report here.
     """

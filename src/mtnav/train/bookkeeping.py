@@ -170,7 +170,8 @@ class RunBook:
 
         rule = self.cfg.plateau_rule()
         seconds = {"seconds": self.seconds_before + record["seconds"], "sitting_seconds": record["seconds"]}
-        out = {**record, **seconds, "best_val": self.best, "checkpoint": str(self.last_ckpt) if self.last_ckpt else None,
+        out = {**record, **seconds, "best_val": self.best,
+               "checkpoint": str(self.last_ckpt) if self.last_ckpt else None,
                "stop": {"step": record.get("steps"), "reason": self.stopped, "rule": rule.describe(),
                         "val_curve": [list(p) for p in self.curve]},
                "platform": platform_info()}
