@@ -26,6 +26,7 @@ ROOT = Path(__file__).resolve().parents[2]
 SCENES = ["--scenes", "FloorPlan1", "FloorPlan402", "FloorPlan21", "FloorPlan424"]
 TINY_TRAIN = ["total_steps=640", "num_envs=8", "rollout=8", "val_episodes=2", "val_envs=4", "progress=false",
               "threads=1", "compile=off", "lstm_hidden=32", "fusion_channels=4"]
+TINY_REPORT = str(ROOT / "tests" / "data" / "report_tiny.yaml")  # the report presets' stand-in
 NOT_RUN = ("pip install", "python -m pytest")  # the set-up CI runs, and this suite itself
 # a README command's first words -> (what its words are replaced by, what is added): the least that makes it small
 SHRINK: dict[str, tuple[dict[str, str], list[str]]] = {
@@ -35,10 +36,9 @@ SHRINK: dict[str, tuple[dict[str, str], list[str]]] = {
     "mtnav eval": ({"250": "2"}, []),
     "mtnav viz summary": ({}, []),
     "mtnav report plateau --plan": ({}, []),
-    "mtnav report plateau --embeddings": ({"plateau": str(ROOT / "tests" / "data" / "report_tiny.yaml"),
-                                           "GLOVE.hdf5": "glove.300d.txt"}, ["--out", "reports/tiny"]),
-    "mtnav report standard": ({"standard": str(ROOT / "tests" / "data" / "report_tiny.yaml"),
-                               "GLOVE.hdf5": "glove.300d.txt"}, ["--out", "reports/tiny"]),
+    "mtnav report plateau --embeddings": ({"plateau": TINY_REPORT, "GLOVE.hdf5": "glove.300d.txt"},
+                                          ["--out", "reports/tiny"]),
+    "mtnav report standard": ({"standard": TINY_REPORT, "GLOVE.hdf5": "glove.300d.txt"}, ["--out", "reports/tiny"]),
     "mtnav experiment list": ({}, []),
     "mtnav config show": ({}, []),
 }
