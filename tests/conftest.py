@@ -5,6 +5,7 @@ from __future__ import annotations
 import base64
 import hashlib
 import io
+import logging
 import os
 import zipfile
 from pathlib import Path
@@ -101,3 +102,30 @@ def make_wheel(tmp_path):
     def make(layouts: dict[str, object], name: str = "alfworld-9.9-py3-none-any.whl", **kw) -> Path:
         return write_wheel(tmp_path / name, layouts, **kw)
     return make
+
+
+class _Notices(logging.Handler):
+    def __init__(self) -> None:
+        super().__init__(logging.INFO)
+        self.messages: list[str] = []
+
+    def emit(self, record: logging.LogRecord) -> None:
+        self.messages.append(record.getMessage())
+
+    def text(self) -> str:
+        return "\n".join(self.messages)
+
+
+@pytest.fixture
+def notices():
+    """The messages logged under ``mtnav`` (the notices the command line prints on stderr) during the test."""
+    handler = _Notices()
+    logger = logging.getLogger("mtnav")
+    before = logger.level
+    logger.addHandler(handler)
+    logger.setLevel(logging.INFO)
+    try:
+        yield handler
+    finally:
+        logger.removeHandler(handler)
+        logger.setLevel(before)

@@ -50,6 +50,11 @@ class AlreadyExistsError(MtnavError, FileExistsError):
     """A path that must be new (a new run folder) already holds something."""
 
 
+class InUseError(MtnavError, BlockingIOError):
+    """A folder that takes one writer at a time (a run folder) is held by another live process; the message names
+    its pid."""
+
+
 class CheckpointError(MtnavError, ValueError):
     """A checkpoint file is missing, unreadable, unsafe, damaged or does not fit; the message names the file."""
 
@@ -67,5 +72,5 @@ class DiskFullError(MtnavError, OSError):
         self.path = path
 
 
-__all__ = ["AlreadyExistsError", "BadFileError", "CheckpointError", "DataError", "DiskFullError", "MissingFileError",
-           "MtnavError", "NotAFolderError", "OptionError", "UnknownNameError"]
+__all__ = ["AlreadyExistsError", "BadFileError", "CheckpointError", "DataError", "DiskFullError", "InUseError",
+           "MissingFileError", "MtnavError", "NotAFolderError", "OptionError", "UnknownNameError"]

@@ -14,12 +14,13 @@ import logging
 import os
 import re
 import tempfile
+import time
 import uuid
 from collections.abc import Iterator
 from pathlib import Path
 from typing import Any
 
-from mtnav.errors import BadFileError, DiskFullError, MissingFileError
+from mtnav.errors import BadFileError, DiskFullError, InUseError, MissingFileError
 
 log = logging.getLogger(__name__)
 
@@ -201,6 +202,89 @@ def exclusive_lock(folder: str | Path, holder: str = "another process") -> Itera
         yield
     finally:
         os.close(fd)  # closing the descriptor releases the lock
+
+
+RUN_LOCK_FILE = "run.lock"  # in a run folder: the pid and command of the process that writes it
+_HELD: dict[str, tuple[int, int]] = {}  # resolved folder -> (descriptor, depth) of the run locks this process holds
+
+
+@contextlib.contextmanager
+def run_lock(folder: str | Path, what: str = "mtnav train") -> Iterator[None]:
+    """Hold ``folder``'s one-writer lock for the block, or refuse at once with :class:`InUseError` naming the pid
+    that holds it.
+
+    The lock is an ``flock`` on ``folder/run.lock``, which records the holder's pid and command: the kernel drops
+    it when its holder exits by any means, kill -9 included, so a lock left by a dead process is simply taken over
+    (its file is rewritten). Re-entrant within one process (a report's job holds its run's lock while it trains
+    the run). Where ``fcntl`` is missing (Windows) a recorded pid that is still alive refuses instead.
+    """
+    folder = Path(folder)
+    key = str(folder.resolve())
+    if key in _HELD:
+        fd, depth = _HELD[key]
+        _HELD[key] = (fd, depth + 1)
+        try:
+            yield
+        finally:
+            fd, depth = _HELD[key]
+            _HELD[key] = (fd, depth - 1)
+        return
+    folder.mkdir(parents=True, exist_ok=True)
+    path = folder / RUN_LOCK_FILE
+    fd = os.open(path, os.O_RDWR | os.O_CREAT, 0o644)
+    try:
+        _take(fd, path, what)
+        record = f"{os.getpid()} {what}\n".encode()
+        os.pwrite(fd, record, 0)  # never empty in between: a process refused meanwhile still reads a pid
+        os.ftruncate(fd, len(record))
+        _HELD[key] = (fd, 1)
+        try:
+            yield
+        finally:
+            del _HELD[key]
+    finally:
+        os.close(fd)  # closing the descriptor releases the lock; the file stays (the next holder rewrites it)
+
+
+def _take(fd: int, path: Path, what: str) -> None:
+    try:
+        import fcntl
+    except ImportError:  # pragma: no cover - not on POSIX: a live recorded pid refuses
+        pid = _holder(path)[0]
+        if pid is not None and pid != os.getpid() and _alive(pid):
+            raise InUseError(_in_use(path, *_holder(path), what)) from None
+        return
+    try:
+        fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+    except BlockingIOError:
+        raise InUseError(_in_use(path, *_holder(path), what)) from None
+
+
+def _holder(path: Path) -> tuple[int | None, str]:
+    """The pid and command the lock file records (read again briefly while its new holder writes it)."""
+    for _ in range(10):
+        try:
+            pid, _, command = path.read_text().splitlines()[0].strip().partition(" ")
+            return int(pid), command
+        except (OSError, ValueError, IndexError):
+            time.sleep(0.02)
+    return None, ""
+
+
+def _alive(pid: int) -> bool:  # pragma: no cover - the fallback where fcntl is missing
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    except PermissionError:
+        return True
+    return True
+
+
+def _in_use(path: Path, pid: int | None, command: str, what: str) -> str:
+    holder = f"process {pid}" + (f" ({command})" if command else "") if pid is not None else "another process"
+    return (f"{path.parent}: this run folder is in use by {holder}; {what} would write into it too. Wait for that "
+            f"process to end (or stop it), or give another run folder")
 
 
 def load_refusal(e: BaseException) -> str:

@@ -15,6 +15,7 @@ from __future__ import annotations
 
 import dataclasses
 import difflib
+import math
 import types
 import typing
 from collections.abc import Iterable, Mapping
@@ -95,8 +96,9 @@ def parse_items(values: Tree, kinds: Tree, items: Iterable[str] | Mapping[str, A
             path = _resolve(key, paths, short, what)
             given.append(path)
             if isinstance(value, str) and paths[path] is not str:  # a string option is taken as it is, never parsed
-                text.append(f"{path}={_normal_text(paths[path], value)}")
+                text.append(f"{path}={_literal(_normal_text(paths[path], value))}")
                 continue
+            value = _literal(value)
             if text:
                 merged, text = OmegaConf.merge(merged, OmegaConf.from_dotlist(text)), []
             OmegaConf.update(merged, path, list(value) if isinstance(value, tuple) else value, merge=False)
@@ -104,7 +106,44 @@ def parse_items(values: Tree, kinds: Tree, items: Iterable[str] | Mapping[str, A
             merged = OmegaConf.merge(merged, OmegaConf.from_dotlist(text))
     except OmegaConfBaseException as e:
         raise OptionError(f"{what} {e.full_key or '?'!r}: {str(e).splitlines()[0]}") from None
-    return {path: _plain(_select(merged, path)) for path in dict.fromkeys(given)}
+    out = {path: _plain(_select(merged, path)) for path in dict.fromkeys(given)}
+    for path, value in out.items():
+        check_number(path, value, what)
+    return out
+
+
+INT_LIMIT = 2**63  # what a C long long (numpy's int64, torch's seeds and sizes) holds
+SEED_LIMIT = 2**31  # seeds are 0 .. 2**31 - 1 everywhere (train adds its rank; numpy's global seed takes 32 bits)
+
+
+def check_seed(seed: Any, name: str = "seed") -> int:
+    """``seed`` as an int in 0 .. 2**31 - 1, or an :class:`OptionError` naming ``name``: the one rule of train,
+    eval and the Gymnasium envs."""
+    if isinstance(seed, bool) or not isinstance(seed, (int, np_integer())):
+        raise OptionError(f"{name} must be an integer in 0 .. 2**31 - 1, got {seed!r}")
+    if not 0 <= int(seed) < SEED_LIMIT:
+        raise OptionError(f"{name} must be in 0 .. 2**31 - 1, got {seed}")
+    return int(seed)
+
+
+def np_integer() -> type:
+    try:
+        import numpy as np
+    except ImportError:  # pragma: no cover - numpy is a dependency
+        return int
+    return np.integer
+
+
+def check_number(name: str, value: Any, what: str = "option") -> None:
+    """Refuse a number no option can mean: a NaN or infinite float, an integer beyond 64 bits (in a tuple too).
+    Each config then checks its own ranges; this is the floor every option gets when it is parsed."""
+    if isinstance(value, tuple):
+        for v in value:
+            check_number(name, v, what)
+    elif isinstance(value, float) and not math.isfinite(value):
+        raise OptionError(f"{what} {name!r} must be a finite number, got {value}")
+    elif isinstance(value, int) and not isinstance(value, bool) and not -INT_LIMIT <= value < INT_LIMIT:
+        raise OptionError(f"{what} {name!r} is out of range: {value} does not fit in 64 bits")
 
 
 def flat(tree: Mapping[str, Any], skip: Iterable[str] = (), prefix: str = "") -> dict[str, Any]:
@@ -175,6 +214,16 @@ def _resolve(key: str, paths: Mapping[str, Any], short: Mapping[str, str | None]
     near = difflib.get_close_matches(key, list(dict.fromkeys([*paths, *(k for k, v in short.items() if v)])), n=3)
     hint = f"; did you mean {' or '.join(near)}?" if near else " (`mtnav config show` lists them all)"
     raise OptionError(f"unknown {what} {key!r}{hint}")
+
+
+def _literal(value: Any) -> Any:
+    """A value with OmegaConf's interpolation escaped: ``${oc.env:HOME}`` in an option is those characters, never
+    the environment's value (nor another option's), from the command line, a budget file or a config.yaml alike."""
+    if isinstance(value, str):
+        return value.replace("\\${", "\\\\${").replace("${", "\\${") if "${" in value else value
+    if isinstance(value, (tuple, list)):
+        return type(value)(_literal(v) for v in value)
+    return value
 
 
 def _normal_text(kind: Any, text: str) -> str:

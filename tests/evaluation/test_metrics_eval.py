@@ -55,37 +55,41 @@ def test_random_agent_is_seeded_and_bounded(toy_data):
     assert s["nav_count"] == sum(e["ssr"] for e in a["episodes"])
 
 
-def test_first_n_per_room_and_skips_are_counted(tmp_path):
+def test_first_n_per_room_and_skips_are_counted(tmp_path, notices):
     root = write_toy_dataset(tmp_path / "d", SCENES, episodes=[
         ("FloorPlan21", "0.00|0.00|90|0", "Bowl"), ("FloorPlan21", "0.00|0.00|90|0", "Toaster"),
         ("FloorPlan23", "0.00|0.00|90|0", "Bowl"), ("FloorPlan221", "0.00|0.75|0|0", "Bowl"),
         ("FloorPlan221", "0.00|0.75|0|0", "Sink"),
     ])
-    with pytest.warns(UserWarning, match="2 of 5 val episodes skipped"):
-        r = evaluate(root, "oracle", "val")
+    r = evaluate(root, "oracle", "val")
+    assert "2 of 5 val episodes skipped" in notices.text()
     assert r["evaluated"] == 3 and r["listed"] == 5
     assert r["skipped"] == {"unknown_scene": 1, "goal_visible_from_nowhere": 1}
     assert any("FloorPlan23" in x for x in r["skip_examples"])
-    with warnings.catch_warnings():
-        warnings.simplefilter("error")  # the first entry of each room type is runnable: nothing to warn about
-        r = evaluate(root, "oracle", "val", episodes=1)
+    notices.messages.clear()
+    r = evaluate(root, "oracle", "val", episodes=1)  # the first entry of each room type is runnable: nothing to say
+    assert notices.messages == []
     assert r["listed"] == 2 and r["evaluated"] == 2 and r["skipped"] == {}
 
 
-def test_more_episodes_than_a_list_holds_is_said(toy_data):
-    """`--episodes 100000` ran the whole list without a word; now one warning names each list and its size."""
-    with pytest.warns(UserWarning, match=r"^100000 episodes asked per list, but kitchen_val_22.json holds 4, "
-                                         r"living_room_val_22.json holds 4: each such list is run whole$"):
-        r = evaluate(toy_data, "oracle", "val", episodes=100000)
-    assert r["evaluated"] == 8
+def test_more_episodes_than_a_list_holds_is_said(toy_data, notices):
+    """`--episodes 100000` ran the whole list without a word; now one notice names each list and its size. It is a
+    log line (the command line prints it as one plain line on stderr), not a Python warning: no source path, and
+    PYTHONWARNINGS=ignore does not silence it."""
     with warnings.catch_warnings():
-        warnings.simplefilter("error")  # exactly what the lists hold: nothing to say
-        assert evaluate(toy_data, "oracle", "val", episodes=4)["evaluated"] == 8
+        warnings.simplefilter("error")  # not a warning any more
+        r = evaluate(toy_data, "oracle", "val", episodes=100000)
+    assert notices.messages == ["100000 episodes asked per list, but kitchen_val_22.json holds 4, "
+                                "living_room_val_22.json holds 4: each such list is run whole"]
+    assert r["evaluated"] == 8
+    notices.messages.clear()
+    assert evaluate(toy_data, "oracle", "val", episodes=4)["evaluated"] == 8  # exactly what the lists hold
+    assert notices.messages == []
 
 
 def test_nothing_runnable_is_an_error(tmp_path):
     root = write_toy_dataset(tmp_path / "d", SCENES[:1], episodes=[("FloorPlan21", "0.00|0.00|90|0", "Toaster")])
-    with pytest.warns(UserWarning), pytest.raises(ValueError, match="none of the 1 val episodes"):
+    with pytest.raises(ValueError, match="none of the 1 val episodes"):
         evaluate(root, "random", "val")
     with pytest.raises(FileNotFoundError, match="no test episode lists"):
         evaluate(root, "random", "test")
@@ -164,7 +168,7 @@ def test_pickle_lists_and_unknown_classes(tmp_path):
         evaluate(root, "oracle", "val")
 
 
-def test_disagreeing_twins_are_refused_and_far_starts_are_skipped_and_counted(tmp_path):
+def test_disagreeing_twins_are_refused_and_far_starts_are_skipped_and_counted(tmp_path, notices):
     root = write_toy_dataset(tmp_path / "d", SCENES[:1])
     js = root / "test_val_split" / "kitchen_val_22.json"
     records = json.loads(js.read_text())
@@ -177,12 +181,12 @@ def test_disagreeing_twins_are_refused_and_far_starts_are_skipped_and_counted(tm
     changed = [dict(r) for r in records]
     changed[1]["state"] = "9.00|9.00|90|0"  # a start far from the scene is another episode: skipped, not moved
     js.write_text(json.dumps(changed))
-    with pytest.warns(UserWarning, match="1 of 4 val episodes skipped"):
-        r = evaluate(root, "oracle", "val")
+    r = evaluate(root, "oracle", "val")
+    assert "1 of 4 val episodes skipped" in notices.text()
     assert r["skipped"] == {"start_beyond_snap_limit": 1} and r["snapped"] == 0 and r["evaluated"] == 3
     assert "9.00|9.00|90|0" in r["skip_examples"][0]
 
 
 def test_cli_refuses_a_negative_seed(toy_data, capsys):
     assert main(["eval", "--agent", "random", "--data", str(toy_data), "--split", "val", "--seed", "-1"]) == 2
-    assert "--seed must be >= 0, got -1" in capsys.readouterr().err
+    assert "--seed must be in 0 .. 2**31 - 1, got -1" in capsys.readouterr().err

@@ -286,3 +286,45 @@ def test_scenes_an_older_build_listed_but_never_built_are_dropped(tmp_path):
     assert _listed(root) == ["FloorPlan402", "FloorPlan401"]
     splits = json.loads((root / "manifest.json").read_text())["build"]["splits"]
     assert splits["train"] == ["FloorPlan402", "FloorPlan401"]
+
+
+def test_complete_scenes_a_killed_build_left_unlisted_are_adopted(tmp_path, notices):
+    """kill -9 of a multi-worker build after a worker finished a scene but before the parent listed it left a
+    complete scene folder that the manifest does not name; the next build of another subset exited 0 and `data
+    check` then rejected the folder. The next build now lists such scenes (the folder's own manifest was written
+    before any of them was built, so they were built under its options)."""
+    root = tmp_path / "d"
+    opts = dict(episodes_per_scene=0, workers=1, grids="reconstructed")
+    build_dataset(root, BuildOptions(scenes=["FloorPlan402", "FloorPlan401"], **opts))
+    manifest = json.loads((root / "manifest.json").read_text())  # as the killed build left it: 401 unlisted
+    manifest["scenes"] = [s for s in manifest["scenes"] if s["name"] != "FloorPlan401"]
+    manifest["build"]["splits"] = {k: [n for n in v if n != "FloorPlan401"]
+                                   for k, v in manifest["build"]["splits"].items()}
+    manifest["grids"] = {k: v for k, v in manifest.get("grids", {}).items() if k != "FloorPlan401"}
+    (root / "manifest.json").write_text(json.dumps(manifest))
+    assert any(p.key == "FloorPlan401" and "does not list this complete scene" in p.message for p in check_dataset(root)
+               if p.severity == "error")
+    build_dataset(root, BuildOptions(scenes=["FloorPlan403"], **opts))
+    assert set(_listed(root)) == {"FloorPlan401", "FloorPlan402", "FloorPlan403"}
+    assert [p for p in check_dataset(root) if p.severity == "error"] == []
+    assert "1 complete scene(s) that an interrupted build left unlisted are listed now: FloorPlan401" in notices.text()
+
+
+def test_complete_scenes_without_a_manifest_are_refused(tmp_path):
+    root = tmp_path / "d"
+    opts = dict(episodes_per_scene=0, workers=1, grids="reconstructed")
+    build_dataset(root, BuildOptions(scenes=["FloorPlan402"], **opts))
+    (root / "manifest.json").unlink()
+    with pytest.raises(ValueError, match=r"1 complete scene folder\(s\) but no manifest.json .*FloorPlan402"):
+        build_dataset(root, BuildOptions(scenes=["FloorPlan401"], **opts))
+
+
+def test_the_build_command_never_exits_0_on_a_folder_data_check_rejects(tmp_path):
+    root = tmp_path / "d"
+    run = lambda *a: subprocess.run([sys.executable, "-m", "mtnav.cli.main", *a], capture_output=True, text=True)
+    args = ("data", "build", "--out", str(root), "--episodes-per-scene", "0", "--workers", "1")
+    assert run(*args, "--scenes", "FloorPlan402").returncode == 0
+    (root / "FloorPlan402" / "grid.json").write_text("{not json")  # damaged after it was built
+    r = run(*args, "--scenes", "FloorPlan401")
+    assert r.returncode == 1, r.stdout + r.stderr
+    assert "grid.json" in r.stderr and "`mtnav data check` finds 1 error(s)" in r.stderr

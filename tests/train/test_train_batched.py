@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import re
+
 import pytest
 import torch
 
@@ -160,7 +162,7 @@ def test_resume_cuts_the_logs_back_to_the_checkpoint(test_dataset, tmp_path):
 
 
 @pytest.mark.slow
-def test_resume_falls_back_to_the_newest_intact_checkpoint(test_dataset, tmp_path):
+def test_resume_falls_back_to_the_newest_intact_checkpoint(test_dataset, tmp_path, notices):
     run = tmp_path / "run"
     cfg = _cfg(test_dataset, "total_steps=320", "ckpt_interval=160", "keep_last=10")
     full = train(cfg, run)
@@ -168,8 +170,8 @@ def test_resume_falls_back_to_the_newest_intact_checkpoint(test_dataset, tmp_pat
     data = last.read_bytes()
     last.write_bytes(data[: len(data) // 3])
     (run / "checkpoints" / ".ckpt-000000000320.pt.ab12cd34.tmp").write_bytes(data[:100])  # a killed write
-    with pytest.warns(UserWarning, match=r"ckpt-000000000320\.pt: unreadable .*resuming from ckpt-000000000160"):
-        resumed = train(cfg, run, resume=True)
+    resumed = train(cfg, run, resume=True)
+    assert re.search(r"ckpt-000000000320\.pt: unreadable .*resuming from ckpt-000000000160", notices.text())
     assert resumed["steps"] == 320 and resumed["param_digest"] == full["param_digest"]  # CPU resume is exact
     names = sorted(p.name for p in (run / "checkpoints").iterdir())
     assert names == ["best.pt", "ckpt-000000000160.pt", "ckpt-000000000320.pt", "ckpt-000000000320.pt.broken"]

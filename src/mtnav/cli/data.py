@@ -90,6 +90,7 @@ def register(sub: argparse._SubParsersAction) -> None:
 
 def _build(args: argparse.Namespace) -> int:
     from mtnav.offline.build import BuildOptions, build_dataset
+    from mtnav.offline.check import check_dataset
 
     opts = BuildOptions(
         source=args.source, scenes=args.scenes, seed=args.seed, reachable=args.reachable, grids=args.grids,
@@ -99,6 +100,13 @@ def _build(args: argparse.Namespace) -> int:
     )
     report = build_dataset(args.out, opts, progress=True)
     print(report.summary())
+    errors = [p for p in check_dataset(args.out) if p.severity == "error"]
+    if errors:  # a build never says it succeeded on a folder that `mtnav data check` rejects
+        for p in errors[:10]:
+            print(p, file=sys.stderr)
+        print(f"{args.out}: the build finished, but `mtnav data check` finds {len(errors)} error(s) in the folder",
+              file=sys.stderr)
+        return 1
     return 0
 
 

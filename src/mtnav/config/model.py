@@ -32,6 +32,7 @@ RMA_MODES: tuple[str, ...] = ("off", "early", "all")
 DONE_GATES: tuple[str, ...] = ("release", "boost", "off")
 # What a checkpoint written before `done_gate` existed was trained with.
 LEGACY_DONE_GATE = "boost"
+MAX_WIDTH = 1 << 16  # the largest width, depth or size a model option may take (the paper-size model: 512)
 
 
 class ConfigError(OptionError):
@@ -106,6 +107,8 @@ class ModelConfig:
             value = getattr(self, f.name)
             if f.type in ("int", int) and f.name != "rma_episodes" and value <= 0:
                 raise ConfigError(f"model option {f.name!r} must be positive, got {value}")
+            if f.type in ("int", int) and f.name != "rma_episodes" and value > MAX_WIDTH:
+                raise ConfigError(f"model option {f.name!r} must be at most {MAX_WIDTH:,}, got {value:,}")
         if self.rma_episodes < 0:
             raise ConfigError(f"model option 'rma_episodes' must be >= 0, got {self.rma_episodes}")
         if not 0.0 <= self.dropout < 1.0:

@@ -17,6 +17,11 @@ from mtnav.contracts import DEFAULT_HISTORY_CAPACITY, OBSTACLE_CAPACITY, TOMG_CA
 from mtnav.errors import OptionError
 from mtnav.options import Tree, apply_items, dataclass_tree
 
+# The most rows a memory may keep and steps an episode may take: an episode of the field runs 200 steps at most, so
+# these refuse a typo (1e12) by name rather than in an allocation.
+MAX_MEMORY_ROWS = 1_000_000
+MAX_EPISODE_STEPS = 1_000_000
+
 PAPER_META_ABILITY_EPISODES = 200_000  # the paper's C
 PAPER_TRAINING_EPISODES = 3_000_000
 SEARCH_REWARDS: tuple[str, ...] = ("correct", "detected")
@@ -87,6 +92,10 @@ class MemoryConfig:
         if int(self.history_capacity) < 0:
             raise OptionError(f"task option 'memory.history_capacity' must be >= 1, or 0 for the longest episode, got "
                              f"{self.history_capacity}")
+        for name in ("tomg_capacity", "obstacle_capacity", "history_capacity"):
+            if int(getattr(self, name)) > MAX_MEMORY_ROWS:
+                raise OptionError(f"task option 'memory.{name}' must be at most {MAX_MEMORY_ROWS:,}, got "
+                                  f"{getattr(self, name):,}")
 
     @property
     def history_rows(self) -> int:
@@ -142,6 +151,9 @@ class TaskConfig:
         for name in ("max_steps_train", "max_steps_eval", "max_steps_eval_living_room"):
             if int(getattr(self, name)) < 1:
                 raise OptionError(f"task option '{name}' must be >= 1, got {getattr(self, name)}")
+            if int(getattr(self, name)) > MAX_EPISODE_STEPS:
+                raise OptionError(f"task option '{name}' must be at most {MAX_EPISODE_STEPS:,}, got "
+                                  f"{getattr(self, name):,}")
 
     def max_steps(self, room_type: str) -> int:
         """The step limit of an episode in a room of this type, in the current mode."""

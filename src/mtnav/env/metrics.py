@@ -34,7 +34,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from mtnav.constants import DONE, MOVE_AHEAD, NUM_ACTIONS
+from mtnav.constants import ACTIONS, DONE, MOVE_AHEAD, NUM_ACTIONS
 from mtnav.contracts.plugins import episode_metrics as plugin_metrics
 
 NEVER = -1  # first_seen / nav_best_length of an episode that never sees its target
@@ -168,6 +168,12 @@ def cp(rec: EpisodeRecord, collisions: str = "move_ahead") -> float:
     return obstacle_collisions(rec, collisions) / rec.length
 
 
+def action_shares(rec: EpisodeRecord) -> dict[str, float]:
+    """The fraction of the episode's actions that were each action, under ``share/<action>``."""
+    counts = np.bincount(np.asarray(rec.actions, dtype=np.int64), minlength=NUM_ACTIONS)
+    return {f"share/{name}": float(counts[i]) / rec.length for i, name in enumerate(ACTIONS)}
+
+
 def episode_metrics(rec: EpisodeRecord, collisions: str = "move_ahead") -> dict:
     """Every per-episode figure, under the field's names (``success``, ``spl``, ``ep_length``, ``reward``) and ours.
 
@@ -192,6 +198,7 @@ def episode_metrics(rec: EpisodeRecord, collisions: str = "move_ahead") -> dict:
         "rep": (rec.length - distinct) / rec.length,
         "rep_path": repeats / rec.length,
         "cp": hits / rec.length,
+        **action_shares(rec),
         **{m.name: float(m.compute(rec)) for m in plugin_metrics()},
         "best_length": rec.best_length,
         "first_seen": rec.first_seen,

@@ -44,6 +44,7 @@ from mtnav.env.embeddings import embedding_table
 from mtnav.env.episodes import EpisodeSpec, check_episode, sample_training_episode
 from mtnav.env.memory import AgentMemory
 from mtnav.contracts.plugins import episode_metrics as plugin_metrics
+from mtnav.options import check_seed
 from mtnav.env.metrics import NEVER, EpisodeRecord, episode_metrics
 from mtnav.env.protocol import episode_record, outcome, seen_at_start
 from mtnav.env.scenes import SceneProvider
@@ -213,7 +214,8 @@ class VectorObjectNavEnv(VectorEnv):
     # ---------------------------------------------------------------- gymnasium API
     def reset(self, *, seed: int | list[int] | None = None, options: dict[str, Any] | None = None):
         if seed is not None:
-            self._np_random, self._np_random_seed = seeding.np_random(int(np.atleast_1d(seed)[0]))
+            first = np.atleast_1d(np.asarray(seed, dtype=object))[0]
+            self._np_random, self._np_random_seed = seeding.np_random(check_seed(first, "reset(seed=...)"))
         options = dict(options or {})
         unknown = sorted(set(options) - {"episodes", "training_episode"})
         if unknown:

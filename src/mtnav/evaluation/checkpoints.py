@@ -14,7 +14,7 @@ from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
-from mtnav.errors import CheckpointError, MissingFileError
+from mtnav.errors import CheckpointError, MissingFileError, OptionError
 from mtnav.evaluation.agents import Agent, AgentContext
 
 AgentLoader = Callable[[Path, dict[str, Any], AgentContext], Agent]
@@ -40,6 +40,13 @@ def _import_loader_modules() -> None:
 
 def read_payload(path: Path) -> dict[str, Any]:
     """The checkpoint's dict, loaded safely; errors name the file."""
+    if path.is_dir():
+        best = path / "checkpoints" / "best.pt"
+        if (path / "config.yaml").is_file() or best.is_file():
+            hint = f"give its best-on-val checkpoint, --agent {best}" if best.is_file() else \
+                f"it has no {Path('checkpoints') / 'best.pt'} yet (its training has not validated)"
+            raise OptionError(f"--agent {path}: is a run folder, not a checkpoint file; {hint}")
+        raise OptionError(f"--agent {path}: is a folder, not a checkpoint file (or use 'random' or 'oracle')")
     if not path.is_file():
         raise MissingFileError(f"--agent {path}: no such checkpoint file (or use 'random' or 'oracle')")
     import torch

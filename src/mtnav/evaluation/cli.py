@@ -8,7 +8,7 @@ from mtnav.errors import OptionError
 from mtnav.evaluation.results import format_table
 from mtnav.evaluation.runner import DEFAULT_NUM_ENVS, evaluate
 from mtnav.offline.episodes import EPISODE_SPLITS
-from mtnav.options import unique_keys
+from mtnav.options import check_seed, unique_keys
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -41,8 +41,7 @@ def register(sub: argparse._SubParsersAction) -> None:
 def run(args: argparse.Namespace) -> int:
     if args.num_envs < 1:
         raise OptionError(f"--num-envs must be >= 1, got {args.num_envs}")
-    if args.seed < 0:
-        raise OptionError(f"--seed must be >= 0, got {args.seed}")
+    check_seed(args.seed, "--seed")
     if args.threads < 0:
         raise OptionError(f"--threads must be >= 0, got {args.threads}")
     unique_keys(args.task, "--task option")

@@ -16,8 +16,8 @@ at every step and, for agents that expose ``activations`` (the MT policy), each 
 
 from __future__ import annotations
 
+import logging
 import time
-import warnings
 from collections import Counter
 from pathlib import Path
 from collections.abc import Iterable, Mapping
@@ -43,6 +43,8 @@ from mtnav.offline.reader import OfflineDataset
 from mtnav.offline.verify import check_task_data, episode_key, read_episode_list
 
 DEFAULT_NUM_ENVS = 32
+
+log = logging.getLogger(__name__)
 
 
 def load_eval_episodes(dataset: OfflineDataset, scenes: SceneProvider, split: str,
@@ -86,14 +88,12 @@ def load_eval_episodes(dataset: OfflineDataset, scenes: SceneProvider, split: st
         for i, e in zip(kept, res.episodes):
             specs.append(spec_from_episode(e, scenes, f"{room}/{i}"))
     if short:
-        warnings.warn(f"{per_room} episodes asked per list, but {', '.join(short)}: each such list is run whole",
-                      stacklevel=2)
+        log.warning("%s episodes asked per list, but %s: each such list is run whole", per_room, ", ".join(short))
     account = {"listed": listed, "skipped": dict(skipped), "skip_examples": examples, "snapped": snapped,
                "regoaled": regoaled}
     if skipped:
-        warnings.warn(f"{sum(skipped.values())} of {listed} {split} episodes skipped "
-                      f"({', '.join(f'{k}: {v}' for k, v in skipped.items())}); the results count them",
-                      stacklevel=2)
+        log.warning("%d of %d %s episodes skipped (%s); the results count them", sum(skipped.values()), listed,
+                    split, ", ".join(f"{k}: {v}" for k, v in skipped.items()))
     if not specs:
         raise DatasetError(dataset.root, "", f"none of the {listed} {split} episodes can be run here "
                                              f"({examples[0] if examples else 'empty lists'})")

@@ -16,6 +16,7 @@ both then go on under the budget's rule. An evaluation is reused only if it was 
 
 from __future__ import annotations
 
+import contextlib
 import hashlib
 import json
 import os
@@ -25,7 +26,7 @@ from pathlib import Path
 from typing import Any
 
 from mtnav.experiments.spec import Budget, Experiment, ExperimentError, as_items, load_experiment
-from mtnav.fileio import atomic_write_text
+from mtnav.fileio import atomic_write_text, run_lock
 
 
 class MissingRunError(ExperimentError):
@@ -212,11 +213,8 @@ def run_job(experiment: str, seed: int, budget_name: str, out: str, allow_train:
     """
     import torch
 
-    from mtnav.evaluation.results import write_results
-    from mtnav.evaluation.runner import evaluate
     from mtnav.experiments.spec import load_budget
     from mtnav.offline.manifest import dataset_fingerprint
-    from mtnav.train.run import train
 
     if threads:
         torch.set_num_threads(threads)
@@ -225,7 +223,20 @@ def run_job(experiment: str, seed: int, budget_name: str, out: str, allow_train:
     out_dir, budget, exp, job = Path(out), load_budget(budget_name), load_experiment(experiment), Job(experiment, seed)
     data = budget.datasets[exp.dataset].folder(out_dir)
     fingerprint = dataset_fingerprint(data)
-    action = preflight(exp, budget, job, out_dir, fingerprint, allow_train, embeddings)
+    with contextlib.ExitStack() as stack:
+        if exp.trains and rank0:  # one writer per run folder: a run another process trains is refused, naming it
+            stack.enter_context(run_lock(run_dir(out_dir, job), "mtnav report"))
+        action = preflight(exp, budget, job, out_dir, fingerprint, allow_train, embeddings)
+        return _run_job(exp, budget, job, out_dir, data, fingerprint, action, threads, record, embeddings, rank0, t0)
+
+
+def _run_job(exp: Experiment, budget: Budget, job: Job, out_dir: Path, data: Any, fingerprint: str, action: str,
+             threads: int, record: bool, embeddings: str | None, rank0: bool, t0: float) -> dict[str, Any]:
+    from mtnav.evaluation.results import write_results
+    from mtnav.evaluation.runner import evaluate
+    from mtnav.train.run import train
+
+    experiment, seed = job.experiment, job.seed
     done: dict[str, Any] = {"experiment": experiment, "seed": seed, "action": action}
     checkpoint: Path | None = None
     if exp.trains:

@@ -8,6 +8,7 @@ scenes that are there; a folder never mixes seeds, sources, noise models, visibi
 from __future__ import annotations
 
 import json
+import logging
 import warnings
 from collections.abc import Iterable
 from pathlib import Path
@@ -19,11 +20,13 @@ from mtnav.errors import DataError
 from mtnav.offline.build_options import BuildOptions
 from mtnav.offline.episodes import EPISODE_DIR, draw_episodes, write_episodes
 from mtnav.offline.manifest import Manifest, read_manifest, write_manifest
-from mtnav.offline.reader import COMPLETE_MARKER, FEATURE_TABLES_FILE, OfflineDataset
+from mtnav.offline.reader import COMPLETE_MARKER, FEATURE_TABLES_FILE, OfflineDataset, scene_sort_key
 from mtnav.offline.splits import SPLITS_KEY, split_of
 from mtnav.perception.features import FeatureTables
 from mtnav.perception.hashing import stable_seed
 from mtnav.world.grid_sources import GridPlan
+
+log = logging.getLogger(__name__)
 
 
 def scene_record(root: Path, name: str) -> dict | None:
@@ -116,10 +119,27 @@ def prepare_root(root: Path, opts: BuildOptions, names: list[str], plan: GridPla
                                   features="dense" if opts.dense or opts.source == "live" else "compact",
                                   noise=noise, build={SPLITS_KEY: splits, **build}, grids=grids,
                                   grid_policy=policy))
+    adopted = unlisted_complete(root, set(built) | set(names))
+    if adopted and old is None:
+        raise DataError(f"{root}: holds {len(adopted)} complete scene folder(s) but no manifest.json saying how they "
+                        f"were built ({', '.join(adopted[:5])}{' ...' if len(adopted) > 5 else ''}); build into "
+                        "another --out folder, or remove them")
+    if adopted:
+        log.warning("%s: %d complete scene(s) that an interrupted build left unlisted are listed now: %s%s", root,
+                    len(adopted), ", ".join(adopted[:5]), " ..." if len(adopted) > 5 else "")
     order = list(old.scenes) if old is not None else []
-    order += [n for n in names if n not in set(order)]
-    list_built(root, opts, names, order)  # the scenes of this build that an earlier one finished
+    order += [n for n in [*names, *adopted] if n not in set(order)]
+    list_built(root, opts, [*names, *adopted], order)  # the scenes of this build that an earlier one finished
     return order
+
+
+def unlisted_complete(root: Path, listed: set[str]) -> list[str]:
+    """Complete scene folders of ``root`` outside ``listed``: what a build killed between finishing a scene (in a
+    worker) and listing it (in the parent) leaves. The manifest they were built under is this folder's own (it is
+    written before any scene), so the next build adopts them."""
+    found = [p.name for p in root.iterdir() if p.is_dir() and p.name != EPISODE_DIR and p.name not in listed
+             and is_complete(root, p.name)]
+    return sorted(found, key=scene_sort_key)
 
 
 def warn_leftovers(root: Path, names: list[str]) -> None:
@@ -209,4 +229,4 @@ def progress_bar(total: int, enabled: bool, unit: str):
 
 
 __all__ = ["VISIBILITY_KEY", "LEGACY_VISIBILITY", "build_visibility", "dataset_visibility", "is_complete",
-           "list_built", "prepare_root", "progress_bar", "scene_record", "shuffled_episodes", "write_episode_lists"]
+           "list_built", "prepare_root", "unlisted_complete", "progress_bar", "scene_record", "shuffled_episodes", "write_episode_lists"]

@@ -74,9 +74,18 @@ def run_show(args: argparse.Namespace) -> int:
     from mtnav.train.config import read_config, show_config, with_items
     from mtnav.train.presets import train_config
 
+    from mtnav.errors import MissingFileError
+    from mtnav.train.presets import is_preset
+
     folder = Path(args.preset)
     if (folder / "config.yaml").is_file():
         cfg = with_items(read_config(folder / "config.yaml"), args.overrides)
+    elif folder.is_dir():
+        raise MissingFileError(f"{folder}: a folder without a config.yaml, so not a run folder (a run folder is "
+                               "what `mtnav train --run-dir` writes)")
+    elif not is_preset(args.preset):
+        raise MissingFileError(f"{folder}: no such run folder, nor a preset (training presets "
+                               f"{', '.join(train_preset_names())}, or a model preset: mtnav model summary)")
     else:
         cfg = train_config(args.preset, args.overrides)
     print(show_config(cfg).rstrip())

@@ -16,6 +16,8 @@ where that is unique (``lr=3e-4``, ``collisions=any``, ``lstm_hidden=64``); Omeg
 from __future__ import annotations
 
 import dataclasses
+import math
+import os
 import typing
 from collections.abc import Iterable, Mapping
 from dataclasses import dataclass, field
@@ -27,7 +29,7 @@ from mtnav.config.task import PROGRAM_SET, RewardConfig, TaskConfig, task_tree
 from mtnav.config.task import with_items as task_with_items
 from mtnav.errors import MissingFileError, OptionError
 from mtnav.models.presets import preset_config
-from mtnav.options import Tree, flat, parse_items
+from mtnav.options import Tree, check_seed, flat, parse_items
 from mtnav.train.stopping import PlateauRule
 
 TRAINERS: tuple[str, ...] = ("a2c", "ppo", "a3c")
@@ -41,6 +43,38 @@ DEFAULT_DATA = "data/ithor"
 
 class TrainConfigError(ConfigError):
     """A bad training option; the message names it."""
+
+
+# The largest value each size and count may take: far beyond any run (the paper's 3M episodes are about 2e8
+# steps), and small enough that a typo such as num_envs=1e20 is refused by name instead of crashing an allocation.
+UPPER_BOUNDS: dict[str, int] = {"num_envs": 1 << 16, "val_envs": 1 << 16, "rollout": 100_000, "workers": 4096,
+                                "a3c_rollout": 100_000, "ppo_epochs": 10_000, "ppo_minibatches": 1 << 16,
+                                "val_episodes": 10_000_000, "keep_last": 1_000_000, "log_interval": 10**9,
+                                "threads": 4096, "env_workers": 4096, "total_steps": 10**13,
+                                "total_episodes": 10**12, "val_interval": 10**13, "ckpt_interval": 10**13,
+                                "plateau_window": 10**13, "min_steps": 10**13}
+# What one rollout sample of the batched trainer holds at most: the 512 x 7 x 7 float32 image dominates.
+SAMPLE_BYTES = 512 * 7 * 7 * 4
+
+
+def check_rollout_memory(num_envs: int, rollout: int, trainer: str, memory: int | None = None) -> None:
+    """Refuse a batched rollout (``num_envs`` x ``rollout`` samples) that the machine's memory cannot hold."""
+    if trainer == "a3c":
+        return
+    memory = physical_memory() if memory is None else memory
+    need = num_envs * (rollout + 1) * SAMPLE_BYTES
+    if memory and need > memory:
+        raise TrainConfigError(f"training options 'num_envs' x 'rollout' ({num_envs:,} x {rollout:,}) need about "
+                               f"{need / 2**30:,.1f} GiB for one rollout, more than this machine's "
+                               f"{memory / 2**30:,.1f} GiB of memory")
+
+
+def physical_memory() -> int:
+    """This machine's memory in bytes (0 where the OS does not say)."""
+    try:
+        return int(os.sysconf("SC_PAGE_SIZE")) * int(os.sysconf("SC_PHYS_PAGES"))
+    except (AttributeError, OSError, ValueError):
+        return 0
 
 
 @dataclass(frozen=True)
@@ -131,8 +165,10 @@ class TrainConfig:
                                    "workers each step their own env")
         if self.trainer == "a3c" and self.device == "cuda":
             raise TrainConfigError("trainer=a3c runs on the CPU (its workers share memory); set device=cpu")
-        if not 0 <= self.seed < 2**31:  # numpy's global seed is 0 .. 2**32 - 1, and each rank adds its rank
-            raise TrainConfigError(f"training option 'seed' must be in 0 .. 2**31 - 1, got {self.seed}")
+        try:  # numpy's global seed is 0 .. 2**32 - 1, and each rank adds its rank
+            check_seed(self.seed, "training option 'seed'")
+        except OptionError as e:
+            raise TrainConfigError(str(e)) from None
         for name in ("num_envs", "rollout", "workers", "a3c_rollout", "ppo_epochs", "ppo_minibatches", "val_episodes", "val_envs",
                      "keep_last", "log_interval"):
             if getattr(self, name) < 1:
@@ -141,6 +177,14 @@ class TrainConfig:
                      "plateau_window", "min_steps"):
             if getattr(self, name) < 0:
                 raise TrainConfigError(f"training option {name!r} must be >= 0, got {getattr(self, name)}")
+        for name, most in UPPER_BOUNDS.items():
+            if getattr(self, name) > most:
+                raise TrainConfigError(f"training option {name!r} must be at most {most:,}, got {getattr(self, name):,}")
+        for f in dataclasses.fields(self):
+            value = getattr(self, f.name)
+            if isinstance(value, float) and not math.isfinite(value):
+                raise TrainConfigError(f"training option {f.name!r} must be a finite number, got {value}")
+        check_rollout_memory(self.num_envs, self.rollout, self.trainer)
         if self.total_steps == 0 and self.total_episodes == 0:
             raise TrainConfigError("training options 'total_steps' and 'total_episodes' are both 0: set one to cap "
                                    "the run")

@@ -44,6 +44,17 @@ def train_preset_names() -> tuple[str, ...]:
     return tuple(TRAIN_PRESETS)
 
 
+def is_preset(name: str) -> bool:
+    """Whether ``name`` is a training preset or a model preset."""
+    if name in TRAIN_PRESETS:
+        return True
+    try:
+        preset_config(name)
+    except ConfigError:
+        return False
+    return True
+
+
 def train_config(preset: str, overrides: Iterable[str] = ()) -> TrainConfig:
     """The config of training preset ``preset`` (or of a model preset, trained with the defaults), plus overrides.
 

@@ -14,9 +14,9 @@ on **val**, by success then SPL); written atomically, so a run killed at any mom
 
 from __future__ import annotations
 
+import logging
 import random
 import re
-import warnings
 from pathlib import Path
 from typing import Any
 
@@ -26,6 +26,8 @@ from torch import nn
 
 from mtnav.fileio import remove_stale_temps
 from mtnav.models.checkpoint import CheckpointError, read_checkpoint, save_checkpoint
+
+log = logging.getLogger(__name__)
 
 TRAIN_KIND = "mtnav-train-state"
 CKPT_RE = re.compile(r"^ckpt-(\d+)\.pt$")
@@ -146,8 +148,8 @@ def load_latest_train_state(folder: Path) -> tuple[Path, dict[str, Any]] | None:
             continue
         for bad, why in refused:
             bad.rename(bad.with_name(bad.name + BROKEN_SUFFIX))
-            warnings.warn(f"{bad}: unreadable ({why}); set aside as {bad.name}{BROKEN_SUFFIX}, resuming from "
-                          f"{path.name}", stacklevel=2)
+            log.warning("%s: unreadable (%s); set aside as %s%s, resuming from %s", bad, why, bad.name,
+                        BROKEN_SUFFIX, path.name)
         return path, payload
     if refused:
         raise CheckpointError(f"{folder}: no checkpoint reads, cannot resume: "
