@@ -152,3 +152,19 @@ def test_breakdowns_per_target_scene_room():
 def test_inconsistent_records_are_rejected(bad, message):
     with pytest.raises(ValueError, match=message):
         rec(**{**A, **bad})
+
+
+def test_action_shares_count_each_action_over_the_episode():
+    """Five actions: two MoveAheads, one RotateLeft, one LookDown, the Done: shares 2/5, 1/5, 0, 0, 1/5, 1/5; the
+    aggregate averages them over episodes as it does SR (the learning curves' turning-or-walking figure)."""
+    import numpy as np
+
+    r = rec(actions=np.array([MOVE_AHEAD, ROTATE_LEFT, MOVE_AHEAD, LOOK_DOWN, DONE]), states=np.array([0, 1, 2, 3, 4, 4]),
+            collided=np.zeros(5, dtype=bool), success=True, best_length=4, first_seen=2, nav_best_length=2)
+    m = episode_metrics(r)
+    assert [m[f"share/{a}"] for a in ("MoveAhead", "RotateLeft", "RotateRight", "LookUp", "LookDown", "Done")] == \
+        [0.4, 0.2, 0.0, 0.0, 0.2, 0.2]
+    only_done = episode_metrics(rec(actions=np.array([DONE]), states=np.array([0, 0]), collided=np.zeros(1, bool),
+                                    success=False, best_length=3))
+    s = summarize([m, only_done])
+    assert s["share/MoveAhead"] == pytest.approx(0.2) and s["share/Done"] == pytest.approx(0.6)
