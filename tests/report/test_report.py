@@ -87,11 +87,12 @@ def test_the_report_pipeline_end_to_end(tiny) -> None:
         [e for e in mt["episodes"] if e["target"] == target])["success"]])
     # the claims: every one listed; those of the experiments run here judged, the rest marked missing
     claims = {c["claim"]: c for c in report["claims"]}
-    assert all({"claim", "reproduced", "ours", "interval", "paper"} <= set(c) for c in claims.values())
+    assert all({"claim", "direction", "size", "ours", "interval", "paper", "sanity"} <= set(c) for c in claims.values())
     zs = claims["MT-ZS (18/4) > Random in SR (iTHOR, unseen classes of 18/4)"]
     mt = json.loads((out / "evals" / "mt_zs_18_4" / "seed0.json").read_text())
     unseen = [e for e in mt["episodes"] if e["target"] in unseen_classes("18/4")]
-    assert zs["verdict"] == ("no episodes" if not unseen else zs["verdict"]) and zs["reproduced"] in (True, False, None)
+    assert zs["verdict"] == ("no episodes" if not unseen else zs["verdict"]) and zs["sanity"]
+    assert zs["direction"] in ("reproduced", "contradicted", "inconclusive", "no episodes")
     assert claims["MT > DOA in SR (iTHOR)"]["verdict"] == "missing"
     assert report["info"]["platform"]["torch"] == torch.__version__
     assert "## The paper's claims, checked" in (out / "report.md").read_text()

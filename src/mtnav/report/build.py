@@ -208,7 +208,7 @@ def render(budget: Budget, out: Path, tables: list[Table], figures_written: list
     if info.get("claims"):
         from mtnav.report.claims import claims_markdown
 
-        lines += ["## The paper's claims, checked", "", claims_markdown(info["claims"]), ""]
+        lines += ["## The paper's claims, checked", "", claims_markdown(info["claims"], info.get("coverage") or ()), ""]
     lines += ["## How these numbers differ from the paper's", ""] + [f"- {d}" for d in DIFFERENCES] + [""]
     fewer = {e: len(budget.seeds_of(e)) for e in budget.experiments if len(budget.seeds_of(e)) < len(budget.seeds)}
     lines += ["## Budget", "", f"- seeds: {', '.join(map(str, budget.seeds))} (cells: mean ± std over seeds "
@@ -289,10 +289,11 @@ def write_report(run: BudgetRun, t0: float | None = None) -> ReportResult:
 
         phases = format_summary(phases)
     from mtnav.report.claims import check_claims
+    from mtnav.report.verdicts import coverage
 
     claims = check_claims(evals)
     info = {"date": time.strftime("%Y-%m-%d %H:%M"), "seconds": time.perf_counter() - t0, "hardware": hardware(),
-            "platform": platform_record(), "claims": claims,
+            "platform": platform_record(), "claims": claims, "coverage": [coverage(k, 2000) for k in (3, 5)],
             "fingerprints": run.fingerprints, "phases": phases, "embeddings": run.embeddings,
             "left_out": run.left_out, "curves": curves, "curve_levels": levels,
             "runs": runs, "train_minutes": sum(r["seconds"] for r in runs) / 60.0}

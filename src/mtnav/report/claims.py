@@ -1,15 +1,16 @@
-"""The paper's claims, each checked on a report's evaluations with a 95 % interval and a verdict.
+"""The paper's claims, each checked on a report's evaluations in two parts: direction and size.
 
-A claim is an ordering of two experiments on one metric ("MT > DOA in SR on iTHOR"). It is judged on the
-bootstrap of the difference of their means (:func:`mtnav.report.intervals.difference`: seeds and the test scenes
-within each room type resampled, one scene draw for both sides; each row also keeps
-the two-level interval without scenes, so the report can say what the scene level changed): **reproduced** when the whole interval lies on the claimed side of 0, **not
-reproduced** when it lies wholly on the other side (or at 0), **inconclusive** otherwise — too few seeds or
-episodes to tell. A chain such as Random < Baseline < DOA < MT is checked link by link.
+A claim is an ordering of two experiments on one metric ("MT > DOA in SR on iTHOR"). Its two rows are compared on
+the seeds both trained, paired by seed, with Student's t-interval on the per-seed differences
+(:mod:`mtnav.report.verdicts`, which says why and measures the interval's coverage). **Direction**: reproduced /
+contradicted / inconclusive as the interval lies above 0, below 0, or around it. **Size**: whether the paper's own
+difference lies inside our interval (consistent, ours larger, ours smaller). A chain such as Baseline < DOA < MT
+is checked link by link. Claims against Random are sanity rows: the paper does not make them, so they are listed
+apart and never counted.
 
-Claims whose experiments the report did not run (or whose evaluations are missing) are listed with verdict
-``missing``, and those whose runs have no episode that counts (a zero-shot claim on a list without unseen-class
-goals) with ``no episodes``; ``reproduced`` is None for both, so the table always shows every claim.
+Claims whose experiments the report did not run (or whose evaluations are missing) are listed as ``missing``, those
+whose runs have no episode that counts (a zero-shot claim on a list without unseen-class goals) as ``no episodes``,
+and two rows that trained no common seed as ``no shared seed``, so the table always shows every claim.
 """
 
 from __future__ import annotations
@@ -18,10 +19,12 @@ from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from typing import Any
 
+import numpy as np
+
 from mtnav.contracts import PAPER_METRICS, columns, unseen_classes
 from mtnav.report import paper
-from mtnav.report.intervals import difference, verdict
 from mtnav.report.tables import counted_episodes
+from mtnav.report.verdicts import MAX_SEEDS, direction, paired, seeds_needed, size
 
 NAMES = {"random": "Random", "baseline": "Baseline", "doa": "DOA", "mt": "MT", "it_st": "IT+ST",
          "it_st_nt": "IT+ST+NT", "it_st_nt_et": "IT+ST+NT+ET", "no_mtc": "MT without MTC",
@@ -93,101 +96,133 @@ def paper_claims() -> list[Claim]:
     return claims
 
 
-@dataclass
-class Sample:
-    """One experiment's evaluated episodes for a claim: per seed, the values (percent) and the scenes."""
-
-    values: list[list[float]]
-    scenes: list[list[str]]
-    rooms: dict[str, str]  # scene -> room type: the strata scenes are drawn within
-
-    def __bool__(self) -> bool:
-        return bool(self.values)
+SANITY_WORSE = ("random",)  # a claim against Random is a sanity row: the paper makes no such claim
 
 
-def _per_seed(evals: Sequence[Mapping[str, Any]], metric: str, unseen: str | None) -> Sample:
-    """Each seed's per-episode values of ``metric`` (percent), only unseen-class goals when ``unseen`` is set."""
+def is_sanity(c: Claim) -> bool:
+    """A row that checks the setup (an agent beats Random), listed apart and never counted as a reproduction."""
+    return c.worse.removeprefix("robothor_") in SANITY_WORSE
+
+
+SeedMeans = dict[int, float]  # seed -> the seed's mean over its counted test episodes, in percent
+
+
+def seed_means(evals: Sequence[Mapping[str, Any]], metric: str, unseen: str | None) -> SeedMeans:
+    """Each seed's mean of ``metric`` (percent) over its counted episodes, only unseen-class goals when ``unseen``
+    is set. The seed is the one the evaluation records (its position where it records none)."""
     keep = set(unseen_classes(unseen)) if unseen else None
-    sample = Sample([], [], {})
-    for ev in evals:
+    out: SeedMeans = {}
+    for i, ev in enumerate(evals):
         episodes = [e for e in ev.get("episodes", []) if keep is None or e.get("target") in keep]
         counted = counted_episodes(episodes, metric)
         if counted:
-            sample.values.append([v for _, v in counted])
-            sample.scenes.append([str(e.get("scene")) for e, _ in counted])
-            sample.rooms.update({str(e.get("scene")): str(e.get("room_type", "")) for e, _ in counted})
-    return sample
+            seed = (ev.get("experiment") or {}).get("seed", i)
+            out[int(seed)] = sum(v for _, v in counted) / len(counted)
+    return out
 
 
-def _has_scenes(*samples: Sample) -> bool:
-    """Scenes are a level only when every episode names one and there are several scenes to draw."""
-    names = {s for x in samples for w in x.scenes for s in w}
-    return "None" not in names and len(names) > 1
+def check_claims(evals: Mapping[str, Sequence[Mapping[str, Any]]], claims: Sequence[Claim] | None = None
+                 ) -> list[dict[str, Any]]:
+    """Each claim checked on ``evals`` (experiment -> its evaluations, one per seed), as the report's JSON rows."""
+    means = {exp: {(c.metric, c.unseen): seed_means(evs, c.metric, c.unseen)
+                   for c in (claims if claims is not None else paper_claims())}
+             for exp, evs in evals.items()}
+    return judge_claims(lambda exp, c: means.get(exp, {}).get((c.metric, c.unseen), {}), claims,
+                        ran=lambda exp: bool(evals.get(exp)))
 
 
-def check_claims(evals: Mapping[str, Sequence[Mapping[str, Any]]], claims: Sequence[Claim] | None = None,
-                 replicates: int = 2000, scenes: bool = True) -> list[dict[str, Any]]:
-    """Each claim checked on ``evals`` (experiment -> its evaluations, one per seed), as the report's JSON rows.
-
-    ``scenes``: the interval also resamples the test scenes (within room types), drawn once for both sides;
-    False gives the two-level interval over seeds and episodes alone."""
+def judge_claims(lookup: Any, claims: Sequence[Claim] | None = None, ran: Any = None) -> list[dict[str, Any]]:
+    """The rows of ``claims`` from ``lookup(experiment, claim) -> {seed: mean}``; ``ran(experiment)``: whether
+    the report has evaluations of it (to tell ``no episodes`` from ``missing``)."""
     rows = []
     for c in claims if claims is not None else paper_claims():
-        a, b = _per_seed(evals.get(c.better, []), c.metric, c.unseen), _per_seed(evals.get(c.worse, []), c.metric, c.unseen)
+        a, b = lookup(c.better, c), lookup(c.worse, c)
         row: dict[str, Any] = {
             "claim": c.text(), "group": c.group, "metric": c.metric, "better": c.better, "worse": c.worse,
+            "sanity": is_sanity(c),
             "paper": None if c.paper_better is None or c.paper_worse is None else [c.paper_better, c.paper_worse],
-            "reproduced": None, "verdict": "missing", "ours": None, "interval": None,
-            "seeds": [len(a.values), len(b.values)], "scene_level": bool(scenes and a and b and _has_scenes(a, b))}
-        if evals.get(c.better) and evals.get(c.worse) and not (a and b):
-            row["verdict"] = "no episodes"  # both ran, but no evaluated episode counts (e.g. no unseen-class goal)
+            "ours": None, "seeds": [len(a), len(b)], "paired_seeds": [], "difference": None, "interval": None,
+            "paper_difference": None, "direction": "missing", "size": "-", "detectable": None,
+            "seeds_for_paper": None, "verdict": "missing"}
+        if ran is not None and ran(c.better) and ran(c.worse) and not (a and b):
+            row["direction"] = row["verdict"] = "no episodes"  # both ran, but no episode counts (no unseen goal)
+        sign = -1.0 if c.lower_is_better else 1.0  # the claimed direction as a positive difference
+        if row["paper"] is not None:
+            row["paper_difference"] = round(sign * (row["paper"][0] - row["paper"][1]), 2)
+        p = paired({s: sign * v for s, v in a.items()}, {s: sign * v for s, v in b.items()}) if a and b else None
         if a and b:
-            # the claimed direction as a positive difference: better - worse, or worse - better for REP/CP
-            first, second = (b, a) if c.lower_is_better else (a, b)
-            if row["scene_level"]:
-                d = difference(first.values, second.values, replicates, scenes_a=first.scenes,
-                               scenes_b=second.scenes, stratum={**first.rooms, **second.rooms})
-            else:
-                d = difference(first.values, second.values, replicates)
-            mean_a = sum(sum(s) / len(s) for s in a.values) / len(a.values)
-            mean_b = sum(sum(s) / len(s) for s in b.values) / len(b.values)
-            held = verdict(d)
-            if row["scene_level"]:  # the two-level interval beside it: what resampling scenes changed
-                d2 = difference(first.values, second.values, replicates)
-                row["interval_without_scenes"] = [round(d2.low, 2), round(d2.high, 2)]
-                row["verdict_without_scenes"] = {True: "reproduced", False: "not reproduced",
-                                                 None: "inconclusive"}[verdict(d2)]
-            row.update(ours=[round(mean_a, 2), round(mean_b, 2)], difference=round(d.mean, 2),
-                       interval=[round(d.low, 2), round(d.high, 2)], reproduced=held,
-                       verdict={True: "reproduced", False: "not reproduced", None: "inconclusive"}[held])
+            row["ours"] = [round(float(np.mean(list(a.values()))), 2), round(float(np.mean(list(b.values()))), 2)]
+        if p is not None:
+            row.update(paired_seeds=list(p.seeds), difference=round(p.mean, 2),
+                       interval=None if p.low is None else [round(p.low, 2), round(p.high, 2)],
+                       direction=direction(p), size=size(p, row["paper_difference"]),
+                       detectable=None if p.detectable is None else round(p.detectable, 1),
+                       seeds_for_paper=seeds_needed(p.sd, row["paper_difference"]))
+            row["verdict"] = row["direction"]
+        elif a and b:
+            row["direction"] = row["verdict"] = "no shared seed"
         rows.append(row)
     return rows
 
 
-def claims_markdown(rows: Sequence[Mapping[str, Any]]) -> str:
-    """The report's opening table: claim, our two means, the difference's 95 % interval, the paper's, verdict."""
-    lines = ["| claim | where | ours | difference (95 % interval) | paper | verdict |", "|---|---|---|---|---|---|"]
+DIRECTIONS = ("reproduced", "contradicted", "inconclusive", "no shared seed", "no episodes", "missing")
+SIZES = ("consistent", "ours larger", "ours smaller")
+
+
+def summary_counts(rows: Sequence[Mapping[str, Any]]) -> dict[str, dict[str, int]]:
+    """Both parts of the verdicts of the paper's own claims (sanity rows apart), counted."""
+    main = [r for r in rows if not r.get("sanity")]
+    sized = [r for r in main if r.get("paper_difference") is not None and r.get("size") != "-"]
+    return {"claims": {"total": len(main), "with_paper_figure": sum(r.get("paper_difference") is not None
+                                                                     for r in main)},
+            "direction": {v: n for v in DIRECTIONS if (n := sum(r["direction"] == v for r in main))},
+            "size": {v: n for v in SIZES if (n := sum(r["size"] == v for r in sized))},
+            "sanity": {v: n for v in DIRECTIONS if (n := sum(r["direction"] == v for r in rows if r.get("sanity")))}}
+
+
+def _cell(r: Mapping[str, Any]) -> tuple[str, str, str, str, str]:
+    ours = "-" if r["ours"] is None else f"{r['ours'][0]:.1f} vs {r['ours'][1]:.1f}"
+    seeds = f" ({len(r['paired_seeds'])} paired seeds)" if r.get("paired_seeds") else ""
+    if r["interval"] is not None:
+        diff = f"{r['difference']:+.1f} [{r['interval'][0]:+.1f}, {r['interval'][1]:+.1f}]"
+    elif r["difference"] is not None:
+        diff = f"{r['difference']:+.1f} (one seed: no interval)"
+    else:
+        diff = "-"
+    pap = "-" if r["paper"] is None else f"{r['paper'][0]:.1f} vs {r['paper'][1]:.1f} ({r['paper_difference']:+.1f})"
+    detect = "-" if r.get("detectable") is None else f"{r['detectable']:.1f}"
+    need = r.get("seeds_for_paper")
+    if need is not None:
+        detect += f"; paper's: {'>' + str(MAX_SEEDS) if need > MAX_SEEDS else need} seeds"
+    return ours + seeds, diff, pap, detect, f"**{r['direction']}** / {r['size']}"
+
+
+def claims_markdown(rows: Sequence[Mapping[str, Any]], coverage_rows: Sequence[Mapping[str, Any]] = ()) -> str:
+    """The report's opening tables: the paper's claims (direction and size), then the sanity rows apart."""
+    head = ["| claim | where | ours | difference (95 % paired t-interval) | paper | detectable | direction / size |",
+            "|---|---|---|---|---|---|---|"]
+    lines = list(head)
     for r in rows:
-        ours = "-" if r["ours"] is None else f"{r['ours'][0]:.1f} vs {r['ours'][1]:.1f}"
-        diff = "-" if r["interval"] is None else f"{r['difference']:+.1f} [{r['interval'][0]:+.1f}, {r['interval'][1]:+.1f}]"
-        pap = "-" if r["paper"] is None else f"{r['paper'][0]:.1f} vs {r['paper'][1]:.1f}"
-        seeds = f" ({r['seeds'][0]}/{r['seeds'][1]} seeds)" if r["ours"] is not None else ""
-        lines.append(f"| {r['claim']} | {r['group']} | {ours}{seeds} | {diff} | {pap} | **{r['verdict']}** |")
-    counts = {v: sum(r["verdict"] == v for r in rows)
-              for v in ("reproduced", "not reproduced", "inconclusive", "no episodes", "missing")}
-    scened = [r for r in rows if r.get("scene_level")]
-    how = ("the bootstrap over seeds and test scenes (scenes drawn within room types, one draw for both sides, "
-           "each with its episodes as evaluated)"
-           if scened else "the two-level bootstrap over seeds and episodes")
-    lines += ["", "Verdicts: " + ", ".join(f"{n} {v}" for v, n in counts.items() if n) + ". The difference is the "
-              "claimed direction (higher minus lower, or for REP and CP lower minus higher), in points; its interval "
-              f"is {how}."]
-    if scened:
-        changed = [r["claim"] for r in scened if r["verdict_without_scenes"] != r["verdict"]]
-        widen = [(r["interval"][1] - r["interval"][0]) / max(r["interval_without_scenes"][1]
-                                                             - r["interval_without_scenes"][0], 1e-9) for r in scened]
-        lines.append(f"Resampling scenes widens the {len(scened)} intervals it applies to by {min(widen):.2f}-"
-                     f"{max(widen):.2f}x (median {sorted(widen)[len(widen) // 2]:.2f}x) against seeds and episodes "
-                     f"alone, and changes {len(changed)} verdict(s)" + (": " + "; ".join(changed) if changed else "")
-                     + ".")
+        if not r.get("sanity"):
+            lines.append(f"| {r['claim']} | {r['group']} | " + " | ".join(_cell(r)) + " |")
+    n = summary_counts(rows)
+    lines += ["", "**Direction** (the interval excludes 0 on the paper's side): "
+              + ", ".join(f"{k} {v}" for k, v in n["direction"].items()) + f" of {n['claims']['total']} claims. "
+              "**Size** (the paper's difference lies in our interval), of the "
+              f"{sum(n['size'].values())} with a paper figure and an interval: "
+              + (", ".join(f"{k} {v}" for k, v in n["size"].items()) or "none") + "."]
+    lines += ["", "The difference is the claimed direction (higher minus lower; for REP and CP lower minus higher), "
+              "in points, over the seeds both rows trained, paired by seed; its interval is Student's t on the "
+              "per-seed differences. *Detectable*: the smallest true difference these seeds find with 80 % power "
+              "(5 %, two-sided), and how many seeds the paper's own difference would need at our spread."]
+    if coverage_rows:
+        lines.append("Coverage of a nominal 95 % interval on synthetic rows with a known difference (mtnav.report."
+                     "verdicts.coverage): " + "; ".join(f"{c['seeds']} seeds: t-interval {100 * c['t_interval']:.1f} %, "
+                                                       f"percentile bootstrap {100 * c['bootstrap']:.1f} %"
+                                                       for c in coverage_rows) + ".")
+    sanity = [r for r in rows if r.get("sanity")]
+    if sanity:
+        lines += ["", "Sanity rows (claims the paper does not make: an agent beats Random), never counted:", "",
+                  *head]
+        lines += [f"| {r['claim']} | {r['group']} | " + " | ".join(_cell(r)) + " |" for r in sanity]
     return "\n".join(lines)
