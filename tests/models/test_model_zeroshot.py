@@ -164,3 +164,86 @@ def test_zero_shot_replaces_the_indicator_by_similarity(tmp_path) -> None:
     flipped["objects"][..., 261] = 1.0 - flipped["objects"][..., 261]  # the env's one-hot is not read
     search = model.encoders["search"]
     assert torch.equal(search(o), search(flipped))
+
+
+# ------------------------------------------------------------------------------------------ the closed leak
+def _leak_setup(tmp_path, detector: str):
+    """A zero-shot model, its env view (evaluation, the given detector) and a raw observation of Toaster, an unseen
+    class of 18/4, whose own row is detected with confidence 0.9 (as the dataset's detector gives it)."""
+    from mtnav.models.embeddings import class_embeddings_of
+    from mtnav.models.zeroshot import zero_shot_view
+
+    path = synthetic_embeddings(tmp_path)
+    cfg = preset_config("mt_zs", ["size=small", f"embeddings={path}", "embedding_dim=8", "zs_split=18/4"])
+    torch.manual_seed(0)
+    model = build_policy(cfg).eval()
+    view = zero_shot_view(cfg, "eval", detector, class_embeddings_of(model))
+    raw = dummy_observation(3, seed=4)
+    toaster = CLASS_INDEX["Toaster"]
+    raw["target"] = torch.full((3,), toaster)
+    raw["target_embedding"] = class_embeddings_of(model)[raw["target"]].clone()
+    raw["objects"][:, toaster, 260] = 0.9
+    return model, view, raw, toaster
+
+
+def _outputs(model, view, raw, target):
+    """The policy's logits and value on ``raw`` as the env shows it to the zero-shot model, and the target signal
+    the env's memory and reward read."""
+    objects = raw["objects"].numpy().copy()
+    conf, box = view.apply(objects, np.full(objects.shape[0], target))
+    obs = {**raw, "objects": torch.from_numpy(objects)}
+    logits, value, _, _ = model(obs, model.initial_state(objects.shape[0]))
+    return logits, value, conf, box
+
+
+@pytest.mark.parametrize("detector", ["open", "blind"])
+def test_nothing_an_unseen_target_sees_names_its_class_but_its_embedding(tmp_path, detector) -> None:
+    """Before: the env's one-hot indicator marked the unseen target's row, the Done gate and the TOMG memory read
+    that row, and the detector reported the unseen class at test. Now the indicator and the target index change
+    nothing, in either detector mode; with the blind detector the unseen class's detections change nothing either."""
+    model, view, raw, toaster = _leak_setup(tmp_path, detector)
+    logits, value, conf, box = _outputs(model, view, raw, toaster)
+    told = {k: v.clone() for k, v in raw.items()}
+    told["objects"][..., 261] = 0.0
+    told["objects"][:, toaster, 261] = 1.0  # the one-hot the env used to give
+    told["target"] = torch.zeros(3, dtype=torch.int64)  # and another class index: not read either
+    for other in (_outputs(model, view, told, toaster),):
+        assert torch.equal(other[0], logits) and torch.equal(other[1], value)
+        assert np.array_equal(other[2], conf) and np.array_equal(other[3], box)
+    moved = {k: v.clone() for k, v in raw.items()}
+    moved["objects"][:, toaster, :261] = torch.rand(3, 261)  # the unseen class's own detections, changed
+    changed = _outputs(model, view, moved, toaster)
+    if detector == "blind":
+        assert torch.equal(changed[0], logits) and torch.equal(changed[1], value)
+        assert np.array_equal(changed[2], conf) and np.array_equal(changed[3], box)
+    else:  # an open-vocabulary detector reports it by name, and the similarity 1 makes it the target's signal
+        assert not torch.equal(changed[0], logits)
+        assert conf.min() >= 0.9 - 1e-6
+
+
+def test_the_zero_shot_signal_is_confidence_times_similarity(tmp_path) -> None:
+    """Hand-worked: two detected rows, the target's own (conf 0.5, similarity 1) and another class's (conf 0.9,
+    similarity s); the signal is max(0.5, 0.9 s) and its box is that row's; a negative similarity never counts."""
+    from mtnav.env.zeroshot import ZeroShotView
+
+    sim = np.eye(22, dtype=np.float32)
+    sim[3, 7] = sim[7, 3] = 0.8
+    sim[3, 9] = -0.9
+    view = ZeroShotView(sim, np.zeros(22, bool))
+    objects = np.zeros((1, 22, 262), np.float32)
+    objects[0, 3, 260], objects[0, 3, 256:260] = 0.5, [0.1, 0.1, 0.2, 0.2]
+    objects[0, 7, 260], objects[0, 7, 256:260] = 0.9, [0.5, 0.5, 0.6, 0.6]
+    objects[0, 9, 260] = 1.0
+    conf, box = view.apply(objects, np.array([3]))
+    assert conf[0] == pytest.approx(0.72) and box[0].tolist() == pytest.approx([0.5, 0.5, 0.6, 0.6])
+    assert objects[0, :, 261].tolist() == pytest.approx(sim[3].tolist())  # the indicator column: similarities
+
+
+def test_training_never_detects_the_unseen_classes_and_evaluation_chooses(tmp_path) -> None:
+    from mtnav.env.zeroshot import ZeroShotView
+
+    e = np.random.default_rng(0).normal(size=(22, 8))
+    unseen = [CLASS_INDEX[c] for c in unseen_classes("14/8")]
+    assert ZeroShotView.build(e, "14/8", "train", "open").blind.nonzero()[0].tolist() == sorted(unseen)
+    assert ZeroShotView.build(e, "14/8", "eval", "blind").blind.nonzero()[0].tolist() == sorted(unseen)
+    assert not ZeroShotView.build(e, "14/8", "eval", "open").blind.any()

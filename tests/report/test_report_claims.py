@@ -111,3 +111,26 @@ def test_the_paper_claims_cover_the_issue_and_carry_the_papers_figures():
     markdown = claims_markdown(check_claims({}))
     assert markdown.count("**missing**") == len(texts)
     assert f"missing {sum(not t.startswith(('Baseline > Random', 'MT-ZS')) for t in texts)} of" in markdown
+
+
+def test_a_written_report_is_judged_again_from_its_tables_per_seed_values():
+    """A report JSON whose evaluations are gone: its table cells keep each seed's value in seed order, and the
+    budget says which seeds (Table 2's rows trained seeds 0 and 1 only)."""
+    from mtnav.report.rejudge import rejudge, seed_values
+
+    def row(label, values, source="ours"):
+        return {"label": label, "source": source, "cells": [{"values": values}]}
+
+    report = {"budget": {"seeds": [0, 1, 2], "seed_counts": {"no_mtc": 2}},
+              "tables": [{"key": "table7", "columns": ["SR"], "rows": [row("DOA", [40.0, 45.0, 50.0]),
+                                                                       row("paper", [74.3], "paper"),
+                                                                       row("MT", [50.0, 60.0, 70.0])]},
+                         {"key": "table2", "columns": ["SR"], "rows": [row("MT → No MTC", [45.0, 55.0])]}]}
+    values = seed_values(report)
+    assert values["mt"]["success"] == {0: 50.0, 1: 60.0, 2: 70.0} and values["no_mtc"]["success"] == {0: 45.0, 1: 55.0}
+    rows = {r["claim"]: r for r in rejudge(report)}
+    mt_doa = rows["MT > DOA in SR (iTHOR)"]
+    assert mt_doa["interval"] == pytest.approx([2.58, 27.42], abs=0.01) and mt_doa["size"] == "consistent"
+    no_mtc = rows["MT > MT without MTC in SR (iTHOR)"]
+    assert no_mtc["paired_seeds"] == [0, 1] and no_mtc["difference"] == 5.0
+    assert rows["MT > DOA in SPL (iTHOR)"]["direction"] == "no episodes"  # the table has no SPL column

@@ -21,6 +21,7 @@ from mtnav.options import Tree, apply_items, dataclass_tree
 # these refuse a typo (1e12) by name rather than in an allocation.
 MAX_MEMORY_ROWS = 1_000_000
 MAX_EPISODE_STEPS = 1_000_000
+ZS_DETECTORS = ("open", "blind")
 
 PAPER_META_ABILITY_EPISODES = 200_000  # the paper's C
 PAPER_TRAINING_EPISODES = 3_000_000
@@ -122,6 +123,11 @@ class TaskConfig:
     LookUp at the top or a LookDown at the bottom horizon (about a sixth of a random agent's actions). Either way a
     failed action leaves the state unchanged.
 
+    ``zs_detector``: what the detector reports of a zero-shot model's unseen classes when it is *evaluated* (while
+    training it never reports them, the paper's appendix C): ``open`` reports every class by name, as an
+    open-vocabulary detector would, ``blind`` never reports the unseen ones. Either way the agent is not told
+    which row is its target: :mod:`mtnav.env.zeroshot`.
+
     ``goals``: how a training episode's goal is drawn among the classes reachable from its start: per visible
     instance (``instance``, the peers' episode code picks an object of a target type) or uniformly per class.
 
@@ -138,10 +144,13 @@ class TaskConfig:
     seen_threshold: float = 0.4
     collisions: str = "move_ahead"
     goals: str = "instance"
+    zs_detector: str = "open"
     rewards: RewardConfig = field(default_factory=RewardConfig)
     memory: MemoryConfig = field(default_factory=MemoryConfig)
 
     def __post_init__(self) -> None:
+        if self.zs_detector not in ZS_DETECTORS:
+            raise OptionError(f"task option 'zs_detector' must be one of {ZS_DETECTORS}, got {self.zs_detector!r}")
         if self.mode not in MODES:
             raise OptionError(f"task option 'mode' must be one of {MODES}, got {self.mode!r}")
         if self.collisions not in COLLISIONS:

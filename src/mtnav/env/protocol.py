@@ -35,19 +35,22 @@ class Outcome(NamedTuple):
 
 
 def outcome(cfg: TaskConfig, meta: Any, action: Any, collided: Any, success: Any, was_visited: Any, conf: Any,
-            visible: Any, located: Any, dist_before: Any, dist_after: Any, steps: Any, max_steps: Any) -> Outcome:
+            visible: Any, located: Any, dist_before: Any, dist_after: Any, steps: Any, max_steps: Any,
+            truth: Any = None) -> Outcome:
     """The step's :class:`Outcome`. ``collided``/``success``: :func:`~mtnav.env.transition.transition`'s
     ``failed``/``success``; ``was_visited``: s_{t+1} was visited before this step; ``conf``: the target's
     detection confidence at s_{t+1}; ``visible``: an instance of it is visible from s_{t+1}; ``located``: seen at or
     before s_t; ``dist_*``: shortest-path steps to it from s_t and s_{t+1}; ``steps``: the episode's steps with this
-    one."""
+    one; ``truth``: the target's own detection where ``conf`` is a zero-shot model's signal (the "navigate to"
+    phase a metric reads begins on the ground truth, default ``conf``)."""
     is_move = action != DONE
     revisit = is_move & (collided == 0) & was_visited
     hit = cfg.obstacle_hits(action, collided)
     detected = conf > _as_float32(cfg.seen_threshold)
     reward = total_reward(cfg.rewards, meta, action, hit, success, revisit, detected, visible, located,
                           dist_before, dist_after)
-    return Outcome(hit, collided & (action == MOVE_AHEAD), revisit, detected, detected | visible, reward,
+    seen = (detected if truth is None else truth > _as_float32(cfg.seen_threshold)) | visible
+    return Outcome(hit, collided & (action == MOVE_AHEAD), revisit, detected, seen, reward,
                    is_move & (steps >= max_steps))
 
 

@@ -26,6 +26,7 @@ from mtnav.env.embeddings import embedding_table
 from mtnav.env.episodes import EpisodeSpec, check_episode, sample_training_episode
 from mtnav.env.memory import AgentMemory
 from mtnav.env.metrics import NEVER, EpisodeRecord, episode_metrics
+from mtnav.env.zeroshot import ZeroShotView
 from mtnav.options import check_seed
 from mtnav.env.protocol import episode_record, outcome, seen_at_start
 from mtnav.env.scenes import SceneProvider, TaskScene
@@ -72,6 +73,7 @@ class ObjectNavEnv(gym.Env):
         self._episodes = list(episodes) if episodes is not None else None
         self._next_episode = 0
         self._embeddings = embedding_table(embeddings) if embeddings is not None else None
+        self.zero_shot: ZeroShotView | None = None  # set_zero_shot(): a zero-shot model's view of its target
         dim = None if self._embeddings is None else self._embeddings.shape[1]
         self.observation_space = observation_space(self.config.resolved_memory, dim)
         self.action_space = action_space()
@@ -152,7 +154,7 @@ class ObjectNavEnv(gym.Env):
         obs, box, conf, pose = self._observe(spec.start, True)
         self.memory.reset_one(0, pose, box, conf)
         obs.update(self.memory.arrays(0))
-        if seen_at_start(self.config, float(conf), bool(self._vis_col[spec.start])):
+        if seen_at_start(self.config, float(self._truth), bool(self._vis_col[spec.start])):
             self._first_seen = 0
         self._t0 = time.perf_counter()
         return obs, self._info(False, False)
@@ -169,7 +171,8 @@ class ObjectNavEnv(gym.Env):
         t = len(self._actions) + 1
         dist = self._dist_row  # Python scalars in: the protocol's arithmetic stays cheap
         out = outcome(self.config, self._meta, a, collided, success, ns in self._visited, float(conf),
-                      bool(self._vis_col[ns]), located, int(dist[s]), int(dist[ns]), t, self._max_steps)
+                      bool(self._vis_col[ns]), located, int(dist[s]), int(dist[ns]), t, self._max_steps,
+                      None if self.zero_shot is None else float(self._truth))
         self._visited.add(ns)
         self.memory.observe_one(0, pose, box, conf, out.bump)
         obs.update(self.memory.arrays(0))
@@ -189,6 +192,10 @@ class ObjectNavEnv(gym.Env):
         return obs, reward, terminated, truncated, info
 
     # ---------------------------------------------------------------- pieces
+    def set_zero_shot(self, view: ZeroShotView | None) -> None:
+        """Show the agent its targets as a zero-shot model sees them (:mod:`mtnav.env.zeroshot`); None: as MT."""
+        self.zero_shot = view
+
     def _observe(self, state: int, last_ok: bool):
         """The observation of ``state`` without the memories, and the target's box, confidence and pose."""
         data = self._scene.data
@@ -206,6 +213,10 @@ class ObjectNavEnv(gym.Env):
         if self._embeddings is not None:
             obs["target_embedding"] = self._embeddings[self._target].copy()
         row = objects[self._target]
+        self._truth = row[CONFIDENCE_COLUMN]  # the ground truth, for the metrics' "seen"
+        if self.zero_shot is not None:  # the zero-shot model's own target signal (mtnav.env.zeroshot)
+            conf, box = self.zero_shot.apply(objects[None], np.array([self._target]))
+            return obs, box[0], conf[0], pose
         return obs, row[BOX_COLUMNS], row[CONFIDENCE_COLUMN], pose  # conf stays float32, as batched
 
     def _info(self, collided: bool, success: bool) -> dict[str, Any]:

@@ -44,6 +44,7 @@ from mtnav.env.embeddings import embedding_table
 from mtnav.env.episodes import EpisodeSpec, check_episode, sample_training_episode
 from mtnav.env.memory import AgentMemory
 from mtnav.contracts.plugins import episode_metrics as plugin_metrics
+from mtnav.env.zeroshot import ZeroShotView
 from mtnav.options import check_seed
 from mtnav.env.metrics import NEVER, EpisodeRecord, episode_metrics
 from mtnav.env.protocol import episode_record, outcome, seen_at_start
@@ -79,6 +80,7 @@ class VectorObjectNavEnv(VectorEnv):
             names = self.train_scenes
         self.bank = SceneBank(self.provider, names)
         self._embeddings = embedding_table(embeddings) if embeddings is not None else None
+        self.zero_shot: ZeroShotView | None = None  # set_zero_shot(): a zero-shot model's view of its target
         dim = None if self._embeddings is None else self._embeddings.shape[1]
         self._embedding_dim = dim
         self._started = False
@@ -258,19 +260,18 @@ class VectorObjectNavEnv(VectorEnv):
         self.state = ns
 
         image, objects = self._expand(ns, act)
-        conf = objects[rows, self.target, CONFIDENCE_COLUMN]
+        conf, box, truth = self._target_detection(objects, self.target)
         located = self.first_seen != NEVER
         d1 = self.bank.dist[self.target, ns].astype(np.int64)
         out = outcome(self.config, self.meta, a, collided, success, was_visited, conf,
                       self.bank.class_visible[ns, self.target], located,
-                      self.bank.dist[self.target, s].astype(np.int64), d1, self.t, self.max_steps)
+                      self.bank.dist[self.target, s].astype(np.int64), d1, self.t, self.max_steps, truth)
         newly = act & ~located & out.seen
         self.first_seen[newly] = self.t[newly]
         reward = np.where(act, out.reward, 0.0).astype(np.float64)
         self.reward_sum += reward
         pose = self.bank.poses[ns] - self.origin
-        self.memory.observe(act, pose[act], objects[rows[act], self.target[act], BOX_COLUMNS], conf[act],
-                            out.bump[act])
+        self.memory.observe(act, pose[act], box[act], conf[act], out.bump[act])
 
         terminated = is_done
         truncated = act & out.truncated
@@ -297,6 +298,21 @@ class VectorObjectNavEnv(VectorEnv):
         return obs, reward, terminated, truncated, info
 
     # ---------------------------------------------------------------- pieces
+    def set_zero_shot(self, view: ZeroShotView | None) -> None:
+        """Show the agent its targets as a zero-shot model sees them (:mod:`mtnav.env.zeroshot`); None: as MT."""
+        self.zero_shot = view
+
+    def _target_detection(self, objects: np.ndarray, target: np.ndarray) -> tuple[np.ndarray, np.ndarray,
+                                                                                  np.ndarray]:
+        """(confidence, box) of the target's detection as the agent's memory and reward read it, and the ground
+        truth's confidence (the target's own row, for the metrics). A zero-shot view rewrites ``objects``."""
+        at = np.arange(len(target))
+        truth = objects[at, target, CONFIDENCE_COLUMN].copy()
+        if self.zero_shot is None:
+            return truth, objects[at, target, BOX_COLUMNS], truth
+        conf, box = self.zero_shot.apply(objects, target)
+        return conf, box, truth
+
     def _check_actions(self, actions: Any) -> np.ndarray:
         a = np.asarray(actions)
         if a.shape != (self.num_envs,):
@@ -339,18 +355,19 @@ class VectorObjectNavEnv(VectorEnv):
         live = self.active[reset_rows]
         image, objects = self._expand(states, live)
         tgt = self.target[reset_rows]
-        conf = objects[np.arange(len(reset_rows)), tgt, CONFIDENCE_COLUMN]
+        conf, box, truth = self._target_detection(objects, tgt)
         pose = self.bank.poses[states] - self.origin[reset_rows]
         lr = reset_rows[live]
-        self.memory.reset(lr, pose[live], objects[np.flatnonzero(live), tgt[live], BOX_COLUMNS], conf[live])
-        seen = seen_at_start(self.config, conf, self.bank.class_visible[states, tgt])
+        self.memory.reset(lr, pose[live], box[live], conf[live])
+        seen = seen_at_start(self.config, truth, self.bank.class_visible[states, tgt])
         self.first_seen[lr[seen[live]]] = 0
         return self._assemble(image, objects, pose, last_ok, reset_rows)
 
     def _assemble(self, image: np.ndarray, objects: np.ndarray, pose: np.ndarray, last_ok: np.ndarray,
                   rows: np.ndarray | slice = slice(None)) -> dict[str, np.ndarray]:
         tgt = self.target[rows]
-        objects[np.arange(len(tgt)), tgt, TARGET_INDICATOR_COLUMN] = 1.0
+        if self.zero_shot is None:  # a zero-shot model's indicator column holds similarities (_target_detection)
+            objects[np.arange(len(tgt)), tgt, TARGET_INDICATOR_COLUMN] = 1.0
         obs = {"image_cells" if self.cells else "image": image, "objects": objects, "target": tgt.copy(),
                "pose": pose.astype(np.float32), "last_action_success": last_ok.astype(np.float32)[:, None]}
         obs.update(self.memory.arrays(rows))

@@ -263,6 +263,19 @@ def _trained_memory(agent: str) -> MemoryConfig:
         raise OptionError(f"{agent}: {e}") from None
 
 
+def use_zero_shot(env: VectorObjectNavEnv, policy: Any) -> None:
+    """A zero-shot model sees its targets through their embeddings only (:mod:`mtnav.env.zeroshot`), with the
+    detector of the task's ``zs_detector``."""
+    model = getattr(policy, "model", None)
+    cfg = getattr(model, "cfg", None)
+    if cfg is None or not getattr(cfg, "zero_shot", False):
+        return
+    from mtnav.models.embeddings import class_embeddings_of
+    from mtnav.models.zeroshot import zero_shot_view
+
+    env.set_zero_shot(zero_shot_view(cfg, "eval", env.config.zs_detector, class_embeddings_of(model)))
+
+
 def evaluate(data: str | Path, agent: str = "random", split: str = "val", episodes: int | None = None,
              out: str | Path | None = None, seed: int = 0, num_envs: int = DEFAULT_NUM_ENVS,
              config: TaskConfig | None = None, record: bool = False,
@@ -286,6 +299,7 @@ def evaluate(data: str | Path, agent: str = "random", split: str = "val", episod
     ctx = AgentContext(env.num_envs, seed, env.single_observation_space, env.single_action_space, env)
     policy = make_agent(agent, ctx)
     use_cells(env, policy)
+    use_zero_shot(env, policy)
     per_episode = run_episodes(env, policy, seed, record=record)
     results = {
         "format": RESULTS_FORMAT, "version": RESULTS_VERSION, "agent": getattr(policy, "name", str(agent)),

@@ -138,12 +138,15 @@ class ThinkingPolicy(nn.Module):
     def _gate_done(self, logits: torch.Tensor, objects: torch.Tensor) -> torch.Tensor:
         """The authors' release (not in the paper): the Done logit times ``scale x c`` (``done_gate=release``; a
         logit of 0, not -inf, when the target is not detected) or times ``1 + scale x c`` (``boost``), where c is
-        the target class's detection confidence in the observation (0 when undetected).
+        the target class's detection confidence in the observation (0 when undetected); for a zero-shot model, its
+        own target signal, the largest confidence x similarity to the target.
 
         It is the only place where the release's intuition-only Baseline learns which object it is after; it
         applies to every model of a comparison alike.
         """
-        confidence = (objects[..., CONFIDENCE_COLUMN] * objects[..., TARGET_INDICATOR_COLUMN]).amax(-1)
+        # MT's indicator is a one-hot; a zero-shot model's holds each class's similarity to the target (mtnav.env.
+        # zeroshot), of which only the positive part is a signal of the target
+        confidence = (objects[..., CONFIDENCE_COLUMN] * objects[..., TARGET_INDICATOR_COLUMN].clamp(min=0)).amax(-1)
         factor = self.cfg.done_logit_scale * confidence.to(logits.dtype)
         if self.cfg.done_gate == "boost":
             factor = 1.0 + factor

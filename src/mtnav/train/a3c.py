@@ -33,6 +33,7 @@ from mtnav.models.policy import build_policy
 from mtnav.train.bookkeeping import RunBook
 from mtnav.train.common import TrainingError
 from mtnav.train.config import TrainConfig
+from mtnav.models.zeroshot import zero_shot_view
 from mtnav.train.envs import (
     SeenGoalsProvider, class_embeddings, close_rma_window, observation_tensors, open_dataset, rma_window, train_task,
 )
@@ -85,8 +86,9 @@ def _work(rank: int, cfg: TrainConfig, shared: nn.Module, adam_state: list, coun
     scenes = dataset.split_scenes("train")
     share = scenes[rank % len(scenes)::cfg.workers] if len(scenes) >= cfg.workers else scenes
     provider = SeenGoalsProvider(dataset, model_cfg.zs_split) if model_cfg.zero_shot else SceneProvider(dataset)
-    env = ObjectNavEnv(provider, config=train_task(cfg, model_cfg),
-                       train_scenes=share, embeddings=class_embeddings(model_cfg))
+    table = class_embeddings(model_cfg)
+    env = ObjectNavEnv(provider, config=train_task(cfg, model_cfg), train_scenes=share, embeddings=table)
+    env.set_zero_shot(zero_shot_view(model_cfg, "train", embeddings=table))  # the unseen classes never detected
     local = build_policy(model_cfg)
     local.train()
     keys = list(local.required_inputs)

@@ -224,6 +224,7 @@ class Validator:
         # maps as cells where the scenes allow it: the policy agent reads them without forming the maps
         self.env = VectorObjectNavEnv(provider, min(cfg.val_envs, len(specs)), config=task, episodes=specs,
                                       cells=None)
+        self.zero_shot = model.zero_shot  # the view needs the model's class embeddings: set at each validation
         self.seed = seed
 
     def __call__(self, model: nn.Module) -> dict[str, Any]:
@@ -232,6 +233,12 @@ class Validator:
         from mtnav.evaluation.policy_agent import PolicyAgent
 
         clone = copy.deepcopy(model).cpu()
+        if self.zero_shot:
+            from mtnav.models.embeddings import class_embeddings_of
+            from mtnav.models.zeroshot import zero_shot_view
+
+            self.env.set_zero_shot(zero_shot_view(clone.cfg, "eval", self.env.config.zs_detector,
+                                                  class_embeddings_of(clone)))
         agent = PolicyAgent(clone, self.env.num_envs, greedy=True, seed=self.seed)
         if self.env.cells:
             agent.read_cells(self.env.image_table)

@@ -34,7 +34,7 @@ from mtnav.env.vector import VectorObjectNavEnv
 from mtnav.env.workers import WorkerVectorEnv
 from mtnav.errors import DataError, MissingFileError
 from mtnav.config.model import ModelConfig
-from mtnav.models.zeroshot import blind_objects
+from mtnav.models.zeroshot import zero_shot_view
 from mtnav.offline.reader import OfflineDataset
 
 
@@ -173,8 +173,10 @@ def _local_train_env(dataset: OfflineDataset, train: TrainConfig, model: ModelCo
                      scenes: Sequence[str], cells: bool | None = False) -> VectorObjectNavEnv:
     provider = SeenGoalsProvider(dataset, model.zs_split) if model.zero_shot else SceneProvider(dataset)
     cfg = train_task(train, model)
-    return VectorObjectNavEnv(provider, num_envs, config=cfg, train_scenes=list(scenes),
-                              embeddings=class_embeddings(model), cells=cells)
+    table = class_embeddings(model)
+    env = VectorObjectNavEnv(provider, num_envs, config=cfg, train_scenes=list(scenes), embeddings=table, cells=cells)
+    env.set_zero_shot(zero_shot_view(model, "train", embeddings=table))  # the unseen classes never detected
+    return env
 
 
 def class_embeddings(model: ModelConfig) -> np.ndarray | None:
@@ -194,6 +196,4 @@ def observation_tensors(obs: dict[str, np.ndarray], model: ModelConfig, device: 
         arr = obs[key]
         t = torch.from_numpy(arr if arr.flags.writeable else arr.copy())
         out[key] = t.to(device, non_blocking=True)
-    if model.zero_shot and "objects" in out:
-        out["objects"] = blind_objects(out["objects"], model.zs_split)
     return out
