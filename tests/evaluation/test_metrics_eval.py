@@ -190,3 +190,29 @@ def test_disagreeing_twins_are_refused_and_far_starts_are_skipped_and_counted(tm
 def test_cli_refuses_a_negative_seed(toy_data, capsys):
     assert main(["eval", "--agent", "random", "--data", str(toy_data), "--split", "val", "--seed", "-1"]) == 2
     assert "--seed must be in 0 .. 2**31 - 1, got -1" in capsys.readouterr().err
+
+
+def test_the_fields_released_lists_run_on_a_dataset_built_here(test_dataset, shared_thor, tmp_path, notices):
+    """The field's val lists (made with ai2thor 2.0.2: other objectIds, starts off our grid) were refused on a
+    dataset built here as a damaged list of ours. Given with --lists they run: goals resolve to our instances of
+    their type, starts snap, and what cannot run is skipped and counted; our own lists are still held to our
+    objects."""
+    import shutil
+
+    lists = shared_thor / "episodes"
+    r = evaluate(test_dataset, "oracle", "val", lists=lists)
+    assert r["lists"] == str(lists) and r["listed"] == 4000
+    # the test dataset holds FloorPlan21 of the four rooms' val scenes: the field's other scenes are unknown here
+    assert r["skipped"]["unknown_scene"] > 3000 and r["evaluated"] > 0
+    assert {e["scene"] for e in r["episodes"]} == {"FloorPlan21"}
+    assert r["regoaled"] > 0 and r["summary"]["success"] == 1.0  # the oracle reaches every resolved goal
+    assert f"{lists}: 4000 val episodes listed; {r['regoaled']} goals resolved" in notices.text()
+    # the same list copied over a dataset's own is damage of ours: refused, naming the file
+    own = tmp_path / "d"
+    shutil.copytree(test_dataset, own)
+    (own / "test_val_split" / "kitchen_val_22.json").unlink()
+    shutil.copy(lists / "kitchen_val_22.pkl", own / "test_val_split" / "kitchen_val_22.pkl")
+    with pytest.raises(ValueError, match=r"kitchen_val_22.pkl.*objectIds not in the scene"):
+        evaluate(own, "oracle", "val")
+    with pytest.raises(FileNotFoundError, match="--lists .*: no test episode lists"):
+        evaluate(test_dataset, "oracle", "test", lists=lists)

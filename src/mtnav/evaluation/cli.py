@@ -22,6 +22,10 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--episodes", type=int, default=None, metavar="N",
                    help="the first N episodes of each room type (default: all; the field uses 250)")
     p.add_argument("--out", default=None, metavar="FILE", help="results JSON to write")
+    p.add_argument("--lists", default=None, metavar="DIR",
+                   help="run the field's released episode lists in DIR ({room}_{split}_22.pkl, as SAVN/HOZ/DOA/MT "
+                        "ship them) instead of the dataset's own: goals resolve to the dataset's instances of their "
+                        "type, starts snap to its grid, and what cannot run here is skipped and counted")
     p.add_argument("--seed", type=int, default=0, help="seed of the agent (random) and the env")
     p.add_argument("--num-envs", type=int, default=DEFAULT_NUM_ENVS, help="episodes run side by side")
     p.add_argument("--record", action="store_true",
@@ -53,7 +57,7 @@ def run(args: argparse.Namespace) -> int:
         torch.set_num_threads(args.threads or free_cores())
     results = evaluate(args.data, agent=args.agent, split=args.split, episodes=args.episodes, out=args.out,
                        seed=args.seed, num_envs=args.num_envs, record=args.record,
-                       task=args.task)
+                       task=args.task, lists=args.lists)
     print(f"{results['agent']} on {results['split']}: {results['evaluated']} episodes "
           f"in {results['wall_time_s']:.1f} s")
     print(format_table(results))

@@ -39,7 +39,7 @@ from mtnav.evaluation.agents import AgentContext
 from mtnav.evaluation.results import RESULTS_FORMAT, RESULTS_VERSION, write_results
 from mtnav.offline.episodes import EPISODE_SPLITS, Episode
 from mtnav.offline.errors import DatasetError
-from mtnav.offline.reader import OfflineDataset
+from mtnav.offline.reader import OfflineDataset, episode_files_at
 from mtnav.offline.verify import check_task_data, episode_key, read_episode_list
 
 DEFAULT_NUM_ENVS = 32
@@ -48,13 +48,28 @@ log = logging.getLogger(__name__)
 
 
 def load_eval_episodes(dataset: OfflineDataset, scenes: SceneProvider, split: str,
-                       per_room: int | None = None) -> tuple[list[EpisodeSpec], dict[str, Any]]:
-    """Runnable episodes of a split and the account of what was skipped or snapped."""
+                       per_room: int | None = None, lists: str | Path | None = None
+                       ) -> tuple[list[EpisodeSpec], dict[str, Any]]:
+    """Runnable episodes of a split and the account of what was skipped, snapped or re-goaled.
+
+    ``lists``: a folder of the field's released lists (``{room}_{split}_22.pkl``, in it or in its
+    ``test_val_split/``) to run instead of the dataset's own. They were drawn in an older simulator, so their goals
+    are resolved to this dataset's instances of the goal type and their starts snapped (``regoaled``, ``snapped``),
+    and what cannot run here is skipped and counted. The dataset's own lists are held to its objects: an unknown
+    objectId in them is damage, refused.
+    """
     if split not in EPISODE_SPLITS:
         raise OptionError(f"--split must be one of {', '.join(EPISODE_SPLITS)}, got {split!r}")
     if per_room is not None and per_room < 1:
         raise OptionError(f"--episodes must be >= 1, got {per_room}")
-    files = dataset.episode_files(split)
+    if lists is not None:
+        if not Path(lists).is_dir():
+            raise MissingFileError(f"--lists {lists}: no such folder")
+        files = episode_files_at(lists, split)
+        if not files:
+            raise MissingFileError(f"--lists {lists}: no {split} episode lists ({{room}}_{split}_22.pkl or .json)")
+    else:
+        files = dataset.episode_files(split)
     if not files:
         raise MissingFileError(f"{dataset.root}: no {split} episode lists in test_val_split/")
     skipped: Counter = Counter()
@@ -69,7 +84,7 @@ def load_eval_episodes(dataset: OfflineDataset, scenes: SceneProvider, split: st
         entries = entries[:per_room]
         listed += len(entries)
         known = [(i, e) for i, e in enumerate(entries) if e.scene in scenes]
-        if dataset.ours:
+        if dataset.ours and lists is None:
             _check_task_data(path, known, scenes)
         for i, e in enumerate(entries):
             if e.scene not in scenes:
@@ -90,7 +105,11 @@ def load_eval_episodes(dataset: OfflineDataset, scenes: SceneProvider, split: st
     if short:
         log.warning("%s episodes asked per list, but %s: each such list is run whole", per_room, ", ".join(short))
     account = {"listed": listed, "skipped": dict(skipped), "skip_examples": examples, "snapped": snapped,
-               "regoaled": regoaled}
+               "regoaled": regoaled, "lists": None if lists is None else str(lists)}
+    if lists is not None:
+        log.warning("%s: %d %s episodes listed; %d goals resolved to this dataset's instances of their type, %d "
+                    "starts snapped, %d unrunnable here", lists, listed, split, regoaled, snapped,
+                    sum(skipped.values()))
     if skipped:
         log.warning("%d of %d %s episodes skipped (%s); the results count them", sum(skipped.values()), listed,
                     split, ", ".join(f"{k}: {v}" for k, v in skipped.items()))
@@ -279,17 +298,19 @@ def use_zero_shot(env: VectorObjectNavEnv, policy: Any) -> None:
 def evaluate(data: str | Path, agent: str = "random", split: str = "val", episodes: int | None = None,
              out: str | Path | None = None, seed: int = 0, num_envs: int = DEFAULT_NUM_ENVS,
              config: TaskConfig | None = None, record: bool = False,
-             episode_ids: list[str] | None = None, task: Iterable[str] | Mapping[str, Any] | None = None) -> dict:
+             episode_ids: list[str] | None = None, task: Iterable[str] | Mapping[str, Any] | None = None,
+             lists: str | Path | None = None) -> dict:
     """Evaluate ``agent`` (``random``, ``oracle`` or a checkpoint path) on a split; write ``out`` if given.
 
     ``record``: store each episode's per-step data (``"steps"``, see :class:`StepRecorder`); ``episode_ids``:
     run only these episodes of the split (ids ``room/index``, e.g. ``kitchen/3``); ``task``: evaluation task
-    options (:func:`eval_task_config`: ``key=value`` items or a mapping), or ``config`` the whole task.
+    options (:func:`eval_task_config`: ``key=value`` items or a mapping), or ``config`` the whole task;
+    ``lists``: a folder of the field's episode lists to run instead of the dataset's own (:func:`load_eval_episodes`).
     """
     t0 = time.perf_counter()
     dataset = OfflineDataset(data)
     scenes = SceneProvider(dataset)
-    specs, account = load_eval_episodes(dataset, scenes, split, episodes)
+    specs, account = load_eval_episodes(dataset, scenes, split, episodes, lists)
     if episode_ids is not None:
         specs = select_episodes(specs, list(episode_ids), split)
     cfg = config or eval_task_config(str(agent), task)

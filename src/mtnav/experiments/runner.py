@@ -170,7 +170,7 @@ def preflight(exp: Experiment, budget: Budget, job: Job, out: Path, fingerprint:
     reuse. Without ``allow_train`` a finished run that stopped short is used as it is."""
     ds = budget.datasets[exp.dataset]
     if not exp.trains:
-        key = _eval_key(None, fingerprint, ds.split, ds.episodes)
+        key = _eval_key(None, fingerprint, ds.split, ds.episodes, ds.lists)
         return "reuse" if _eval_current(eval_path(out, job), key) else "eval"
     folder = run_dir(out, job)
     state = run_state(folder)
@@ -187,13 +187,16 @@ def preflight(exp: Experiment, budget: Budget, job: Job, out: Path, fingerprint:
     if state == "partial":
         return "resume"
     best = folder / "checkpoints" / "best.pt"
-    return "reuse" if _eval_current(eval_path(out, job), _eval_key(best, fingerprint, ds.split, ds.episodes)) else "eval"
+    key = _eval_key(best, fingerprint, ds.split, ds.episodes, ds.lists)
+    return "reuse" if _eval_current(eval_path(out, job), key) else "eval"
 
 
-def _eval_key(checkpoint: Path | None, fingerprint: str, split: str, episodes: int | None) -> dict[str, Any]:
+def _eval_key(checkpoint: Path | None, fingerprint: str, split: str, episodes: int | None,
+              lists: str | None = None) -> dict[str, Any]:
     """What an evaluation was made from; a stored one is reused only when this matches."""
-    return {"checkpoint_sha256": _sha256(checkpoint) if checkpoint else None, "dataset_fingerprint": fingerprint,
-            "split": split, "episodes_per_room": episodes}
+    key = {"checkpoint_sha256": _sha256(checkpoint) if checkpoint else None, "dataset_fingerprint": fingerprint,
+           "split": split, "episodes_per_room": episodes}
+    return {**key, "lists": str(Path(lists).resolve())} if lists else key
 
 
 def _eval_current(path: Path, key: dict[str, Any]) -> bool:
@@ -258,17 +261,17 @@ def _run_job(exp: Experiment, budget: Budget, job: Job, out_dir: Path, data: Any
     ds = budget.datasets[exp.dataset]
     path = eval_path(out_dir, job)
     if action != "reuse":
-        results = evaluate(data, agent=agent, split=ds.split, episodes=ds.episodes, seed=seed)
-        results["report_key"] = _eval_key(checkpoint, fingerprint, ds.split, ds.episodes)
+        results = evaluate(data, agent=agent, split=ds.split, lists=ds.lists, episodes=ds.episodes, seed=seed)
+        results["report_key"] = _eval_key(checkpoint, fingerprint, ds.split, ds.episodes, ds.lists)
         results["experiment"] = {"name": exp.name, "description": exp.description, "seed": seed,
                                  "run_dir": str(run_dir(out_dir, job)) if checkpoint else None}
         write_results(path, results)
     if record and checkpoint is not None:
         rec = recorded_path(out_dir, job)
-        key = _eval_key(checkpoint, fingerprint, ds.split, budget.record_episodes)
+        key = _eval_key(checkpoint, fingerprint, ds.split, budget.record_episodes, ds.lists)
         if not _eval_current(rec, key):
-            results = evaluate(data, agent=agent, split=ds.split, episodes=budget.record_episodes, seed=seed,
-                               record=True)
+            results = evaluate(data, agent=agent, split=ds.split, lists=ds.lists, episodes=budget.record_episodes,
+                               seed=seed, record=True)
             results["report_key"] = key
             write_results(rec, results)
         done["recorded"] = str(rec)

@@ -30,7 +30,7 @@ EXPERIMENT_KEYS = {"description", "dataset", "model", "model_overrides", "train_
 BUDGET_KEYS = {"description", "seeds", "jobs", "datasets", "train", "eval", "experiments", "figure_experiment",
                "first_seed_only", "seed_counts", "experiment_options", "plan"}
 PLAN_KEYS = {"steps", "rates"}
-DATASET_KEYS = {"path", "scenes", "split", "episodes"}
+DATASET_KEYS = {"path", "scenes", "split", "episodes", "lists"}
 TRAIN_KEYS = {"preset", "options", "model_options"}
 EVAL_KEYS = {"record_episodes"}
 
@@ -67,6 +67,7 @@ class DatasetSpec:
     scenes: tuple[str, ...] | None
     split: str
     episodes: int | None  # first N of each room type's list; None = all
+    lists: str | None = None  # a folder of the field's released lists to evaluate instead of the dataset's own
 
     def folder(self, out: Path) -> Path:
         return Path(self.path.replace("{out}", str(out)))
@@ -203,7 +204,8 @@ def load_budget(name: str) -> Budget:
         if split not in ("val", "test"):
             raise ExperimentError(f"{where}: key 'split' must be val or test, got {split!r}")
         datasets[dname] = DatasetSpec(dname, _need(spec, "path", str, where), tuple(scenes) if scenes else None,
-                                      split, _need(spec, "episodes", int, where, None))
+                                      split, _need(spec, "episodes", int, where, None),
+                                      _need(spec, "lists", str, where, None))
     train = _need(data, "train", dict, path)
     unknown = sorted(set(train) - TRAIN_KEYS)
     if unknown:

@@ -88,6 +88,24 @@ def load_feature_tables(path: Path) -> FeatureExpander:
         raise DatasetError(path, "", f"cannot read the feature tables ({str(e).removeprefix(f'{path}: ')})") from None
 
 
+def episode_files_at(folder: str | Path, split: str) -> dict[str, Path]:
+    """room type → its episode list for ``split`` in ``folder/test_val_split/`` (a dataset) or, where there is no
+    such folder, in ``folder`` itself (a download of the field's lists); the JSON form preferred, twins checked
+    equal."""
+    folder = Path(folder)
+    base = folder / EPISODE_DIR if (folder / EPISODE_DIR).is_dir() else folder
+    out: dict[str, Path] = {}
+    for room in EPISODE_ROOMS:
+        js, pkl = (base / episode_path(folder, room, split, ext).name for ext in ("json", "pkl"))
+        if js.is_file() and pkl.is_file():
+            error = twin_error(js, pkl, read_episodes(pkl), read_episodes(js))
+            if error is not None:
+                raise error
+        if js.is_file() or pkl.is_file():
+            out[room] = js if js.is_file() else pkl
+    return out
+
+
 class OfflineDataset:
     """A dataset root: its complete scenes, each opened as ``SceneData`` (a few kept in a cache), and its
     evaluation episode lists. ``tables`` overrides the root's ``feature_tables.h5`` (tests, in-memory builds).
@@ -202,16 +220,7 @@ class OfflineDataset:
         Where both forms exist they must hold the same episodes, or the results would depend on which one is
         read: twins that differ are refused, with the count of episodes that differ.
         """
-        out = {}
-        for room in EPISODE_ROOMS:
-            js, pkl = (episode_path(self.root, room, split, ext) for ext in ("json", "pkl"))
-            if js.is_file() and pkl.is_file():
-                error = twin_error(js, pkl, read_episodes(pkl), read_episodes(js))
-                if error is not None:
-                    raise error
-            if js.is_file() or pkl.is_file():
-                out[room] = js if js.is_file() else pkl
-        return out
+        return episode_files_at(self.root, split)
 
     def episodes(self, split: str, room_types: list[str] | tuple[str, ...] | None = None) -> list[Episode]:
         """The evaluation episodes of a split, room type by room type in the field's order."""
@@ -230,5 +239,5 @@ class OfflineDataset:
         return resolve_episodes(episodes, lambda s: self.open_scene(s, with_features=False), warn=warn)
 
 
-__all__ = ["COMPLETE_MARKER", "FEATURE_TABLES_FILE", "scene_sort_key", "missing_files", "load_features",
+__all__ = ["COMPLETE_MARKER", "episode_files_at", "FEATURE_TABLES_FILE", "scene_sort_key", "missing_files", "load_features",
            "load_scene", "load_feature_tables", "OfflineDataset"]
