@@ -79,6 +79,11 @@ def ithor_split(scene: str) -> str:
 
 ROBOTHOR_TRAIN: tuple[str, ...] = tuple(f"FloorPlan_Train{i}_{j}" for i in range(1, 13) for j in range(1, 6))
 ROBOTHOR_VAL: tuple[str, ...] = tuple(f"FloorPlan_Val{i}_{j}" for i in range(1, 4) for j in range(1, 6))
+# RoboTHOR has no test split, and the paper reports its val apartments. A checkpoint chosen on the episodes it is
+# reported on is chosen on its test: so here the five Val1 apartments are the selection split ("val") and the ten
+# Val2-Val3 apartments the reported one ("test"), apartments apart (docs/reports.md).
+ROBOTHOR_SELECT: tuple[str, ...] = tuple(s for s in ROBOTHOR_VAL if s.startswith("FloorPlan_Val1_"))
+ROBOTHOR_REPORT: tuple[str, ...] = tuple(s for s in ROBOTHOR_VAL if s not in ROBOTHOR_SELECT)
 ITHOR_SCENES: tuple[str, ...] = tuple(ithor_scene(r, n) for r in ROOM_TYPES for n in range(1, 31))
 
 
@@ -87,8 +92,10 @@ def scenes_for_split(split: str, source: str = "ithor", room_types: tuple[str, .
     if source == "robothor":
         if split == "train":
             return list(ROBOTHOR_TRAIN)
-        if split in ("val", "test"):  # RoboTHOR has 60 train / 15 val; val doubles as the test split
-            return list(ROBOTHOR_VAL)
+        if split == "val":  # RoboTHOR's 15 val apartments: 5 to choose checkpoints on, 10 to report
+            return list(ROBOTHOR_SELECT)
+        if split == "test":
+            return list(ROBOTHOR_REPORT)
         raise OptionError(f"unknown split {split!r}: choose train, val or test")
     if split not in ("train", "val", "test"):
         raise OptionError(f"unknown split {split!r}: choose train, val or test")

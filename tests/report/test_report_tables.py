@@ -266,7 +266,7 @@ def test_experiment_and_budget_files_are_checked(tmp_path) -> None:
     budget.write_text("seeds: []\ndatasets: {}\ntrain: {preset: quick}\nexperiments: []\n")
     with pytest.raises(ExperimentError, match="'seeds' must be a non-empty list"):
         load_budget(str(budget))
-    base = ("seeds: [0]\ndatasets: {ithor: {path: d, split: val}}\ntrain: {preset: quick, options: "
+    base = ("seeds: [0]\ndatasets: {ithor: {path: d, split: test}}\ntrain: {preset: quick, options: "
             "{total_steps: 1000}}\nexperiments: [baseline, mt]\nfigure_experiment: mt\n")
     budget.write_text(base + "experiment_options: {doa: {total_steps: 5}}\n")
     with pytest.raises(ExperimentError, match="'experiment_options' names 'doa', which is not one of"):
@@ -281,7 +281,7 @@ def test_experiment_options_lengthen_one_row_only(tmp_path) -> None:
     from mtnav.experiments.runner import train_config_for
 
     budget = tmp_path / "b.yaml"
-    budget.write_text("seeds: [0]\ndatasets: {ithor: {path: d, split: val}}\ntrain: {preset: quick, options: "
+    budget.write_text("seeds: [0]\ndatasets: {ithor: {path: d, split: test}}\ntrain: {preset: quick, options: "
                       "{total_steps: 1000}, model_options: {rma_episodes: 7}}\nexperiments: [baseline, mt]\n"
                       "figure_experiment: mt\nexperiment_options: {mt: {total_steps: 3000, rma_episodes: 9}}\n")
     b = load_budget(str(budget))

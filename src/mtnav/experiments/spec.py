@@ -30,7 +30,7 @@ EXPERIMENT_KEYS = {"description", "dataset", "model", "model_overrides", "train_
 BUDGET_KEYS = {"description", "seeds", "jobs", "datasets", "train", "eval", "experiments", "figure_experiment",
                "first_seed_only", "seed_counts", "experiment_options", "plan"}
 PLAN_KEYS = {"steps", "rates"}
-DATASET_KEYS = {"path", "scenes", "split", "episodes", "lists"}
+DATASET_KEYS = {"path", "scenes", "split", "episodes", "lists", "selection_overlap"}
 TRAIN_KEYS = {"preset", "options", "model_options"}
 EVAL_KEYS = {"record_episodes"}
 
@@ -68,9 +68,23 @@ class DatasetSpec:
     split: str
     episodes: int | None  # first N of each room type's list; None = all
     lists: str | None = None  # a folder of the field's released lists to evaluate instead of the dataset's own
+    selection_overlap: str | None = None  # why a budget reports on the split its checkpoints are chosen on
 
     def folder(self, out: Path) -> Path:
         return Path(self.path.replace("{out}", str(out)))
+
+
+def check_selection(path: Path, exp: Experiment, ds: DatasetSpec) -> None:
+    """Refuse a budget that would report a trained experiment on the episodes its checkpoint is chosen on.
+
+    Training chooses ``best.pt`` on the first ``val_episodes`` of each *val* list; a dataset reported on ``split:
+    val`` would score those same episodes (RoboTHOR's reported apartments are its test split for this reason:
+    :data:`mtnav.constants.ROBOTHOR_REPORT`). A study that reports val figures by design says why in
+    ``selection_overlap``."""
+    if exp.trains and ds.split == "val" and not ds.selection_overlap:
+        raise ExperimentError(f"{path}: experiment {exp.name!r} is reported on the val split of dataset {ds.name!r}, "
+                              "the episodes its checkpoint is chosen on: report on 'split: test' (RoboTHOR's "
+                              "reported apartments are its test split), or say why in 'selection_overlap'")
 
 
 @dataclass(frozen=True)
@@ -205,7 +219,8 @@ def load_budget(name: str) -> Budget:
             raise ExperimentError(f"{where}: key 'split' must be val or test, got {split!r}")
         datasets[dname] = DatasetSpec(dname, _need(spec, "path", str, where), tuple(scenes) if scenes else None,
                                       split, _need(spec, "episodes", int, where, None),
-                                      _need(spec, "lists", str, where, None))
+                                      _need(spec, "lists", str, where, None),
+                                      _need(spec, "selection_overlap", str, where, None))
     train = _need(data, "train", dict, path)
     unknown = sorted(set(train) - TRAIN_KEYS)
     if unknown:
@@ -257,6 +272,7 @@ def load_budget(name: str) -> Budget:
         if exp.dataset not in datasets:
             raise ExperimentError(f"{path}: experiment {name!r} runs on dataset {exp.dataset!r}, which 'datasets' "
                                   f"does not define ({', '.join(datasets)})")
+        check_selection(path, exp, datasets[exp.dataset])
     if budget.figure_experiment not in budget.experiments:
         raise ExperimentError(f"{path}: key 'figure_experiment' ({budget.figure_experiment!r}) is not one of "
                               "'experiments'")

@@ -12,7 +12,8 @@ description: learning curves to MT's plateau (small model; 1.5M steps a run, MT 
 seeds: [0, 1]
 jobs: 2
 datasets:
-  ithor: {path: data/ithor, split: val, episodes: 250}
+  ithor: {path: data/ithor, split: val, episodes: 250,
+          selection_overlap: "a study of val learning curves: its final figures are val figures, never test results"}
 train:
   preset: quick
   options: {total_steps: 1500000, val_interval: 250000, val_episodes: 50, ckpt_interval: 250000, keep_last: 1}

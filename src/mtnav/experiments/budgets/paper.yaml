@@ -7,7 +7,7 @@ seeds: [0, 1, 2]
 jobs: 1
 datasets:
   ithor: {path: data/ithor, split: test}
-  robothor: {path: data/robothor, scenes: [robothor], split: val}
+  robothor: {path: data/robothor, scenes: [robothor], split: test}
 train:
   preset: paper
   options: {keep_last: 1}  # a paper-size training checkpoint is large

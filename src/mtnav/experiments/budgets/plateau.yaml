@@ -6,8 +6,8 @@
 # to 1.5M and left it after 2M, so the minimum became 3M and the runs that had stopped earlier were extended
 # (`mtnav report` extends a finished run its budget's rule would not have stopped). R_MA is paid over the paper's
 # share (1/15) of the maximum, i.e. the episodes begun in the first 267k steps. The checkpoint is the best on val;
-# iTHOR is tested on 250 episodes of each room type (1,000), RoboTHOR on its 500 val episodes (it has no test
-# list), as `standard` does. Three seeds for Tables 1, 3/7 and RoboTHOR; two for Table 2's and Table 4's rows (the
+# iTHOR is tested on 250 episodes of each room type (1,000), RoboTHOR on 500 episodes of its Val2-3 apartments
+# (the test split here, as in `standard`; Val1 chooses the checkpoints: RoboTHOR has no test list of its own). Three seeds for Tables 1, 3/7 and RoboTHOR; two for Table 2's and Table 4's rows (the
 # issue's rule when the plan is far above ~10 hours: the first sitting measured ~1,000 steps/s a run, two side by
 # side, and MT-like runs stopping at 3-3.25M, so 43 runs came to ~14 hours); the paper-size MT is one run of a fixed
 # 1M steps (about 3.4x slower a step than `small` here), a check row. Two runs side by side, one core each; the jobs
@@ -21,7 +21,7 @@ seed_counts: {mt_paper: 1, no_mtc: 2, no_rma: 2, rma_all: 2, mt_zs_18_4: 2, mt_z
 jobs: 2
 datasets:
   ithor: {path: data/ithor, split: test, episodes: 250}
-  robothor: {path: data/robothor, scenes: [robothor], split: val, episodes: 500}
+  robothor: {path: data/robothor, scenes: [robothor], split: test, episodes: 500}
 train:
   preset: quick
   options: {total_steps: 4000000, min_steps: 3000000, plateau_window: 1000000, plateau_delta: 2.0,

@@ -13,8 +13,8 @@ datasets:
     episodes: 3
   robothor:
     path: "{out}/data/robothor"
-    scenes: [FloorPlan_Train1_1, FloorPlan_Train1_2, FloorPlan_Val1_1]
-    split: val
+    scenes: [FloorPlan_Train1_1, FloorPlan_Train1_2, FloorPlan_Val1_1, FloorPlan_Val2_1]
+    split: test
     episodes: 6
 train:
   preset: quick

@@ -3,7 +3,7 @@
 # compiled step) for 250k environment steps a run, two runs side by side (one core each). Random, Baseline, DOA and
 # MT on iTHOR have three seeds; the Table 1 and 2 ablations, MT-ZS and RoboTHOR two. Checkpoints are chosen on the
 # first 25 val episodes of each room type (100); iTHOR is tested on 250 episodes of each room type (1,000), as the
-# field evaluates, RoboTHOR on 500 val episodes. Why 250k (docs/results/curves/, the learning-curve study): MT's
+# field evaluates, RoboTHOR on 500 episodes of its Val2-3 apartments (Val1 chooses checkpoints). Why 250k (docs/results/curves/, the learning-curve study): MT's
 # val SR is 38 % there and flattens at about 80 % from 1M steps on; Baseline, IT+ST and DOA only begin to separate
 # after 1M (val SR 5-11 % at 250k, 11-17 % at 500k, 24-38 % at 1.5M). The 60-minute cap allows at most about 500k
 # for these 31 trained runs (250k took 29 min), which would not reach that region either, so the budget keeps
@@ -15,7 +15,7 @@ seed_counts: {it_st: 2, it_st_nt: 2, it_st_nt_et: 2, no_mtc: 2, no_rma: 2, rma_a
 jobs: 2
 datasets:
   ithor: {path: data/ithor, split: test, episodes: 250}
-  robothor: {path: data/robothor, scenes: [robothor], split: val, episodes: 500}
+  robothor: {path: data/robothor, scenes: [robothor], split: test, episodes: 500}
 train:
   preset: quick
   options: {total_steps: 250000, val_interval: 50000, val_episodes: 25, ckpt_interval: 50000, keep_last: 1}
