@@ -168,3 +168,24 @@ def test_action_shares_count_each_action_over_the_episode():
                                     success=False, best_length=3))
     s = summarize([m, only_done])
     assert s["share/MoveAhead"] == pytest.approx(0.2) and s["share/Done"] == pytest.approx(0.6)
+
+
+def test_a_bump_loop_is_twenty_colliding_moveaheads_in_a_row():
+    """19 bumps, a turn, 20 bumps: the longest streak is 20, a bump loop; 19 alone is not one."""
+    import numpy as np
+
+    from mtnav.env.metrics import bump_streak
+
+    def bumps(pattern):
+        actions = np.array([M if p == "b" else L for p in pattern] + [D])
+        states, s = [0], 0
+        for p in pattern:
+            s = s if p == "b" else s + 1
+            states.append(s)
+        states.append(s)
+        return rec(actions=actions, states=np.array(states), collided=np.array([p == "b" for p in pattern] + [0],
+                   bool), success=False, best_length=4)
+
+    r = bumps("b" * 19 + "t" + "b" * 20)
+    assert bump_streak(r) == 20 and episode_metrics(r)["bump_loop"] == 1.0
+    assert episode_metrics(bumps("b" * 19 + "t"))["bump_loop"] == 0.0

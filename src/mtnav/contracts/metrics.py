@@ -24,8 +24,9 @@ ACTION_SHARES: tuple[str, ...] = tuple(f"share/{a}" for a in ACTIONS)
 RATES: tuple[str, ...] = ("success", "spl", "ssr", "nsnpl", "rep", "rep_path", "cp")  # fractions, shown ×100
 EPISODE_FLOATS: tuple[str, ...] = (*RATES, "reward", "episode_time")  # the vector env's per-episode arrays
 # Averaged over every episode of a group; NSNPL only over the episodes that saw their target.
+# ``bump_loop``: the episode holds 20 or more colliding MoveAheads in a row (mtnav.env.metrics.BUMP_LOOP).
 MEAN_KEYS: tuple[str, ...] = (*(k for k in RATES if k != "nsnpl"), "ep_length", "reward", "episode_time",
-                              *ACTION_SHARES)
+                              *ACTION_SHARES, "bump_loop")
 
 LABELS: dict[str, str] = {"success": "SR", "spl": "SPL", "ssr": "SSR", "nsnpl": "NSNPL", "rep": "REP",
                           "rep_path": "REP_path", "cp": "CP"}

@@ -168,6 +168,18 @@ def cp(rec: EpisodeRecord, collisions: str = "move_ahead") -> float:
     return obstacle_collisions(rec, collisions) / rec.length
 
 
+BUMP_LOOP = 20  # a bump loop: this many colliding MoveAheads in a row, the agent facing the same wall
+
+
+def bump_streak(rec: EpisodeRecord) -> int:
+    """The longest run of consecutive MoveAheads that collided (the state unchanged throughout: one wall)."""
+    best = run = 0
+    for a, c in zip(rec.actions.tolist(), rec.collided.tolist()):
+        run = run + 1 if (a == MOVE_AHEAD and c) else 0
+        best = max(best, run)
+    return best
+
+
 def action_shares(rec: EpisodeRecord) -> dict[str, float]:
     """The fraction of the episode's actions that were each action, under ``share/<action>``."""
     counts = np.bincount(np.asarray(rec.actions, dtype=np.int64), minlength=NUM_ACTIONS)
@@ -199,12 +211,14 @@ def episode_metrics(rec: EpisodeRecord, collisions: str = "move_ahead") -> dict:
         "rep_path": repeats / rec.length,
         "cp": hits / rec.length,
         **action_shares(rec),
+        "bump_loop": float(bump_streak(rec) >= BUMP_LOOP),
         **{m.name: float(m.compute(rec)) for m in plugin_metrics()},
         "best_length": rec.best_length,
         "first_seen": rec.first_seen,
         "nav_length": rec.length - rec.first_seen if seen else NEVER,
         "nav_best_length": rec.nav_best_length if seen else NEVER,
         "collisions": hits,
+        "bump_streak": bump_streak(rec),
         "failed_actions": int(np.count_nonzero(rec.collided)),
         "revisits": repeats,
         "distinct_states": distinct,
