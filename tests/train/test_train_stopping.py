@@ -143,3 +143,23 @@ def test_a_finished_run_extended_under_a_longer_rule_equals_the_run_trained_unde
     assert extended["steps"] == 720 and extended["stop"]["val_curve"] == longer["stop"]["val_curve"]
     assert extended["param_digest"] == longer["param_digest"]  # the resume is exact: the same weights
     assert extended["seconds"] == pytest.approx(short["seconds"] + extended["sitting_seconds"])  # both sittings
+
+
+# The budget study's measured curves (docs/results/budget/curves.json; val SR on all 1,000 val episodes): the
+# Baseline of its first sitting, validated every 1M steps to 29M, and DOA as the issue (#32) measured it.
+BASELINE_30M = [35.3, 33.1, 35.4, 37.1, 41.1, 44.8, 46.7, 48.9, 49.8, 48.5, 50.6, 51.9, 52.1, 52.5, 50.8, 53.5, 54.1,
+                48.7, 50.3, 53.2, 50.5, 52.9, 53.0, 52.3, 50.5, 53.8, 53.0, 53.2, 53.3]
+DOA_30M = [(1, 32.9), (2, 37.8), (3, 45.7), (4, 47.0), (5, 51.2), (7, 56.8), (12, 59.8), (20, 65.2), (29, 69.6)]
+
+
+def test_the_budget_rule_on_the_curves_it_was_chosen_from():
+    """At 22M the Baseline's best (54.1, at 17M) is 2.2 points above its best by 12M (51.9): below the 3-point
+    threshold, so it stops; at 21M the gain over 11M was 54.1 - 50.6 = 3.5 and it went on. DOA gains 8.4 and 9.8
+    points over the 10M windows ending at 20M and 29M: it never stops. The plateau rule (2 points over 1M, not
+    before 3M) had stopped the Baseline at 3M."""
+    from mtnav.train.stopping import BUDGET_RULE
+
+    baseline = _curve(*BASELINE_30M, every=1_000_000)
+    assert _first_stop(BUDGET_RULE, baseline) == 22_000_000
+    assert _first_stop(BUDGET_RULE, [(m * 1_000_000, sr) for m, sr in DOA_30M]) is None
+    assert _first_stop(PlateauRule(1_000_000, 2.0, 3_000_000), baseline) == 3_000_000

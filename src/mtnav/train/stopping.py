@@ -49,6 +49,15 @@ class PlateauRule:
                 f"(not before {self.min_steps:,})")
 
 
+# The rule the release's-budget study (docs/results/budget/, issue #32) supports, for runs validated on all 1,000
+# val episodes: the standard error of such a val SR is 1.1-1.6 points, so a gain must reach 3 points (about two of
+# them) to count, over a window of 10M steps (the DOA of the study gained 4-5 points per 10M steps between 12M and
+# 29M, 0.5 a million: a 5M window would have called that flat), and never before 10M steps (the peers leave the
+# turning-in-place plateau between 3M and 8M). On the study's Baseline it stops at 22M (best 54.1 at 17M against 51.9
+# by 12M); the DOA it never stops before 29M. The `release` report trains every row to its fixed 30M instead.
+BUDGET_RULE = PlateauRule(window=10_000_000, delta=3.0, min_steps=10_000_000)
+
+
 def stop_reason(rule: PlateauRule, curve: Curve, steps: int, total_steps: int, episodes: int,
                 total_episodes: int) -> str | None:
     """Why a run at ``steps`` / ``episodes`` stops now (``plateau``, ``total_steps``, ``total_episodes``), or None."""
@@ -61,4 +70,4 @@ def stop_reason(rule: PlateauRule, curve: Curve, steps: int, total_steps: int, e
     return None
 
 
-__all__ = ["Curve", "PlateauRule", "stop_reason"]
+__all__ = ["BUDGET_RULE", "Curve", "PlateauRule", "stop_reason"]

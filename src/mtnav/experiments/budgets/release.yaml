@@ -1,0 +1,35 @@
+# Every row the paper reports at the release's budget (issues #32 and #33): 30M environment steps a run, which is
+# more than the release's own Baseline saw (29.2M frames; its MT 18.4M). The budget study (docs/results/budget/)
+# found the peers still rising at 10-30M steps where the plateau report had stopped them at 3-4M, so every run
+# trains to the fixed budget: no flatness test (the study's rule, mtnav.train.stopping.BUDGET_RULE, would stop the
+# Baseline near 22M and save little elsewhere). The `small` model on the quick preset's schedule; every run
+# validates on all 1,000 val episodes (250 of each room type) every 1M steps, 5 standard errors of a 1,000-episode
+# SR apart at most. R_MA is paid over the paper's share (1/15) of the 30M. Every row trains the same seeds, so its
+# differences pair by seed; the jobs run seed by seed, so a sitting cut short leaves every row one seed short, not
+# some rows missing (seed 0 of every row first). iTHOR is tested on 250 episodes of each room type (1,000);
+# RoboTHOR on 500 episodes of its Val2-3 apartments (its test split here; Val1 chooses the checkpoints). The
+# paper-size MT is a check row of 5M steps.
+# plan: rates measured in the budget study's first sitting on a 2-core Xeon, one job beside another (env steps/s):
+# Baseline 11-14k, IT+ST 6.6k, DOA 4.0k, MT 3.0k (MT-like rows alike; RoboTHOR as its iTHOR row).
+description: every row of the paper at the release's budget (small model, 30M env steps a run, val on all 1,000 val episodes every 1M; 3 seeds; paper-size MT 5M, 1 seed)
+seeds: [0, 1, 2]
+seed_counts: {mt_paper: 1}
+jobs: 2
+datasets:
+  ithor: {path: data/ithor, split: test, episodes: 250}
+  robothor: {path: data/robothor, scenes: [robothor], split: test, episodes: 500}
+train:
+  preset: quick
+  options: {total_steps: 30000000, val_interval: 1000000, val_episodes: 250, ckpt_interval: 500000, keep_last: 1}
+  model_options: {size: small}
+experiment_options:
+  mt_paper: {total_steps: 5000000, precision: auto, num_envs: 32, rollout: 20}
+eval:
+  record_episodes: 10
+experiments: [random, baseline, it_st, doa, mt, it_st_nt, it_st_nt_et, no_mtc, no_rma, rma_all, mt_zs_18_4,
+              mt_zs_14_8, robothor_random, robothor_baseline, robothor_doa, robothor_mt, mt_paper]
+figure_experiment: mt
+plan:
+  steps: {default: 30000000, mt_paper: 5000000}
+  rates: {default: 3000, baseline: 12000, robothor_baseline: 12000, it_st: 6600, doa: 4000, robothor_doa: 4000,
+          mt_paper: 350}
