@@ -33,7 +33,7 @@ from typing import Any, NamedTuple
 import torch
 
 from mtnav.errors import OptionError
-from mtnav.speed.hardware import default_threads
+from mtnav.speed.path import default_threads
 
 TARGETS = {"batched_steps_per_s": 500.0, "ratio": 15.0, "rss_mb": 4096.0}
 WARMUP_MAX_UPDATES = 20  # a step that still compiles after this many updates is measured as it is
@@ -153,7 +153,7 @@ def _steady(trainer: Any, seconds: float) -> Steady:
     ceiling of the model's step (policy, backward, optimizer) in this process. Ranks agree on the update that
     ends the window.
     """
-    from mtnav.speed.compile import compile_clock
+    from mtnav.speed.path import compile_clock
 
     clock = compile_clock()
     compiled0 = clock.seconds

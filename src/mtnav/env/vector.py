@@ -24,7 +24,6 @@ whose image thinkings only apply linear maps to the image (issue #12).
 from __future__ import annotations
 
 import dataclasses
-
 import time
 from collections.abc import Sequence
 from typing import Any
@@ -35,27 +34,25 @@ from gymnasium.vector import AutoresetMode, VectorEnv
 from gymnasium.vector.utils import batch_space
 
 from mtnav.constants import DONE, NUM_ACTIONS
-from mtnav.contracts import (
-    BOX_COLUMNS, CONFIDENCE_COLUMN, EPISODE_FLOATS, OBJECTS_SHAPE, RESNET_SHAPE, TARGET_INDICATOR_COLUMN,
-)
+from mtnav.contracts import BOX_COLUMNS, CONFIDENCE_COLUMN, OBJECTS_SHAPE, RESNET_SHAPE, TARGET_INDICATOR_COLUMN
 from mtnav.env.bank import SceneBank, empty_maps_like
 from mtnav.config.task import TaskConfig
 from mtnav.env.embeddings import embedding_table
 from mtnav.env.episodes import EpisodeSpec, check_episode, sample_training_episode
 from mtnav.env.memory import AgentMemory
-from mtnav.contracts.plugins import episode_metrics as plugin_metrics
 from mtnav.env.zeroshot import ZeroShotView
 from mtnav.options import check_seed
-from mtnav.env.metrics import NEVER, EpisodeRecord, episode_metrics
-from mtnav.env.protocol import episode_record, outcome, seen_at_start
+from mtnav.env.metrics import NEVER
+from mtnav.env.protocol import outcome, seen_at_start
 from mtnav.env.scenes import SceneProvider
 from mtnav.env.spaces import action_space, observation_space
 from mtnav.env.transition import transition
 from mtnav.env.task import optimal_moves
+from mtnav.env.vector_book import EpisodeBook
 from mtnav.perception.features import N_CELLS
 
 
-class VectorObjectNavEnv(VectorEnv):
+class VectorObjectNavEnv(EpisodeBook, VectorEnv):
     """``num_envs`` agents; the arguments are :class:`~mtnav.env.task.ObjectNavEnv`'s."""
 
     metadata = {"autoreset_mode": AutoresetMode.SAME_STEP, "render_modes": []}
@@ -382,37 +379,6 @@ class VectorObjectNavEnv(VectorEnv):
                 v[idle] = self.bank.blank_cell if k == "image_cells" else 0
         return obs
 
-    def _step_info(self, collided: np.ndarray, success: np.ndarray) -> dict[str, Any]:
-        """Privileged per-step facts (metrics, logging); never part of the observation."""
-        return {"active": self.active.copy(), "collided": collided.copy(), "success": success.copy(),
-                "seen": self.first_seen != NEVER, "scene_index": self.scene.copy()}
-
-    def _episode_info(self, info: dict[str, Any], rows: np.ndarray, success: np.ndarray) -> None:
-        n = self.num_envs
-        ep: dict[str, np.ndarray] = {"r": np.zeros(n), "l": np.zeros(n, np.int64), "t": np.zeros(n)}
-        keys = (*EPISODE_FLOATS, *(m.name for m in plugin_metrics()))  # plug-in thinkings' metrics too
-        for k in keys:
-            ep.setdefault(k, np.full(n, np.nan))
-        metrics = np.full(n, None, dtype=object)
-        for i in rows.tolist():
-            m = episode_metrics(self.record(i, bool(success[i])), self.config.collisions)
-            metrics[i] = m
-            ep["r"][i], ep["l"][i], ep["t"][i] = m["reward"], m["ep_length"], m["episode_time"]
-            for k in keys:
-                ep[k][i] = np.nan if m[k] is None else m[k]
-        mask = np.zeros(n, bool)
-        mask[rows] = True
-        info["episode_metrics"], info["_episode_metrics"] = ep, mask
-        info["episode_records"], info["_episode_records"] = metrics, mask.copy()
-
-    def record(self, i: int, success: bool) -> EpisodeRecord:
-        """The record of env ``i``'s current episode (scored when it ends)."""
-        spec, n = self._specs[i], int(self.t[i])
-        return episode_record(self.bank.scenes[int(self.scene[i])], int(self.target[i]), spec.start,
-                              self._actions[i, :n].copy(), self._states[i, :n + 1].copy(),
-                              self._collided[i, :n].copy(), success, int(self.first_seen[i]),
-                              float(self.reward_sum[i]), float(self.wall[i]), spec.episode_id)
-
     def optimal_actions(self) -> np.ndarray:
         """The oracle's actions (privileged; for baselines only); 0 for inactive envs."""
         out = np.zeros(self.num_envs, np.int64)
@@ -421,55 +387,12 @@ class VectorObjectNavEnv(VectorEnv):
             out[act] = optimal_moves(self.bank.succ, self.bank.dist, self.state[act], self.target[act])
         return out
 
-    # ---------------------------------------------------------------- checkpoints
-    _ARRAYS = ("state", "start", "target", "scene", "t", "max_steps", "first_seen", "reward_sum", "wall", "meta",
-               "active", "origin", "_uid", "_visited", "_actions", "_collided", "_states")
-    _MEMORY = ("tomg", "tomg_count", "history", "history_count", "obstacles", "obstacle_count")
-
+    # ---------------------------------------------------------------- R_MA
     def set_meta_ability_episodes(self, episodes: int | None) -> None:
         """Close (or move) the R_MA window: training episodes from ``episodes`` on earn R_B only. The trainer calls
         it when a window left to the run's length closes (:class:`~mtnav.train.envs.RmaWindow`)."""
         rewards = dataclasses.replace(self.config.rewards, meta_ability_episodes=episodes)
         self.config = dataclasses.replace(self.config, rewards=rewards)
-
-    def state_dict(self) -> dict[str, Any]:
-        """The episodes in flight as numpy arrays and plain values: with the same dataset and config,
-        :meth:`load_state_dict` continues them exactly (the generator included)."""
-        return {
-            "arrays": {k: getattr(self, k).copy() for k in self._ARRAYS},
-            "memory": {k: getattr(self.memory, k).copy() for k in self._MEMORY},
-            "episodes": [None if e is None else [e.scene, e.start, e.target, e.episode_id] for e in self._specs],
-            "counters": {"training_episodes": int(self.training_episodes), "next_uid": int(self._next_uid),
-                         "next_episode": int(self._next_episode), "started": bool(self._started)},
-            "rng": self.np_random.bit_generator.state,
-        }
-
-    def load_state_dict(self, state: dict[str, Any]) -> None:
-        """Restore :meth:`state_dict`'s episodes; an array of another shape (other ``num_envs``, dataset or memory
-        sizes) is an error naming it, and nothing is changed then."""
-        try:
-            arrays, memory = state["arrays"], state["memory"]
-            episodes, counters, rng = state["episodes"], state["counters"], state["rng"]
-        except (KeyError, TypeError):
-            raise ValueError("vector env state: want the keys arrays, memory, episodes, counters and rng") from None
-        staged = []
-        for owner, names, given in ((self, self._ARRAYS, arrays), (self.memory, self._MEMORY, memory)):
-            for k in names:
-                current, value = getattr(owner, k), np.asarray(given[k])
-                if value.shape != current.shape:
-                    raise ValueError(f"vector env state {k!r} has shape {value.shape}, this env has {current.shape} "
-                                     "(another num_envs, dataset or memory size?)")
-                staged.append((owner, k, value.astype(current.dtype, copy=True)))
-        if len(episodes) != self.num_envs:
-            raise ValueError(f"vector env state holds {len(episodes)} episodes, this env runs {self.num_envs}")
-        for owner, k, value in staged:
-            setattr(owner, k, value)
-        self._specs = [None if e is None else EpisodeSpec(e[0], int(e[1]), int(e[2]), e[3]) for e in episodes]
-        self.training_episodes = int(counters["training_episodes"])
-        self._next_uid, self._next_episode = int(counters["next_uid"]), int(counters["next_episode"])
-        self._started = bool(counters["started"])
-        self.np_random.bit_generator.state = rng
-        self._tick = time.perf_counter()
 
     def close_extras(self, **kwargs: Any) -> None:
         self._started = False

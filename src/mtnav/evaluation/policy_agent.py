@@ -22,7 +22,7 @@ from mtnav.evaluation.checkpoints import register_checkpoint_format
 from mtnav.models.checkpoint import FORMAT, load_checkpoint
 from mtnav.models.embeddings import class_embeddings_of
 from mtnav.models.policy import ThinkingPolicy
-from mtnav.speed.cell_tape import CellTape
+from mtnav.speed.path import CellTape
 from mtnav.thinking.cells import CELLS, CellInput
 
 

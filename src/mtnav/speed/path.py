@@ -26,8 +26,8 @@ from torch import nn
 
 from mtnav.models.recurrent import State
 from mtnav.speed.cell_tape import CellTape
-from mtnav.speed.compile import PolicyStep, wants_compile
-from mtnav.speed.hardware import use_bf16
+from mtnav.speed.compile import CompileClock, PolicyStep, compile_clock, wants_compile
+from mtnav.speed.hardware import default_threads, set_threads, use_bf16
 from mtnav.speed.lstm_tape import InputTape
 from mtnav.thinking.cells import CELLS
 
@@ -132,3 +132,7 @@ class SpeedPath:
         """The thinkings' cell inputs by the current weights (None without cells): made under the rollout's or the
         replay's grad mode and autocast, after each optimizer step anew."""
         return CellTape(self.policy.cell_inputs(self.image_table), defer) if self.cells else None
+
+
+# What the rest of mtnav may use of the speed machinery: this module is the seam (an import contract).
+__all__ = ["CellTape", "CompileClock", "SpeedPath", "compile_clock", "default_threads", "set_threads", "wants_cells"]

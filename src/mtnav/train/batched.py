@@ -29,9 +29,7 @@ import torch.distributed as dist
 from torch import nn
 
 from mtnav.models.policy import build_policy
-from mtnav.speed import SpeedPath, wants_cells
-from mtnav.speed.compile import CompileClock, compile_clock
-from mtnav.speed.hardware import set_threads
+from mtnav.speed.path import CompileClock, SpeedPath, compile_clock, set_threads, wants_cells
 from mtnav.train.bookkeeping import RunBook
 from mtnav.train.common import TrainingError, pick_device
 from mtnav.train.config import TrainConfig
