@@ -21,20 +21,49 @@ def test_cell_ahead_follows_move_delta():
     np.testing.assert_allclose(cell_ahead(poses), want)
 
 
-def test_scripted_walk_obstacles_and_history():
-    m = AgentMemory(1)
+def _walk(m: AgentMemory) -> None:
     m.reset(None, one([0, 0, 0, 0]), one(NO_BOX), [0.3])  # 0.3 ≤ 0.4: no TOMG node
     assert m.tomg_count[0] == 0 and m.history_count[0] == 1
     m.observe(None, one([0, 0, 0, 0]), one(NO_BOX), [0.0], [True])  # MoveAhead north fails
     m.observe(None, one([0, 0, 90, 0]), one(NO_BOX), [0.0], [False])  # RotateRight
     m.observe(None, one([0, 0, 90, 0]), one(NO_BOX), [0.0], [True])  # MoveAhead east fails
-    m.observe(None, one([0, 0, 90, 0]), one(NO_BOX), [0.0], [True])  # the same wall again: not stored twice
+    m.observe(None, one([0, 0, 90, 0]), one(NO_BOX), [0.0], [True])  # the same wall again
     m.observe(None, one([0, 0, 45, 0]), one(NO_BOX), [0.0], [True])  # a diagonal fails
-    assert m.obstacle_count[0] == 3
-    np.testing.assert_allclose(m.obstacles[0, :3], [[0, 0.25], [0.25, 0], [0.25, 0.25]])
-    assert not m.obstacles[0, 3:].any()
+
+
+def test_scripted_walk_obstacles_and_history():
+    """Every bump is a node, the same wall hit twice included (the release's obstacle graph appends one at every
+    failed move), so the obstacle input changes while a greedy agent keeps bumping."""
+    m = AgentMemory(1)
+    _walk(m)
+    assert m.obstacle_count[0] == 4
+    np.testing.assert_allclose(m.obstacles[0, :4], [[0, 0.25], [0.25, 0], [0.25, 0], [0.25, 0.25]])
+    assert not m.obstacles[0, 4:].any()
     assert m.history_count[0] == 6
     np.testing.assert_allclose(m.history[0, :6, 2], [0, 0, 90, 90, 90, 45])
+
+
+def test_obstacles_once_each_keeps_the_earlier_rule():
+    m = AgentMemory(1, MemoryConfig(obstacle_repeats=False))
+    _walk(m)
+    assert m.obstacle_count[0] == 3  # the same wall again: not stored twice
+    np.testing.assert_allclose(m.obstacles[0, :3], [[0, 0.25], [0.25, 0], [0.25, 0.25]])
+
+
+def test_runs_and_checkpoints_from_before_the_option_keep_each_obstacle_once(tmp_path):
+    """A config.yaml (or a checkpoint's config) written before `memory.obstacle_repeats` existed was trained with
+    each obstacle kept once: resuming or evaluating it must not change its memory; a new run gets the release's."""
+    from mtnav.train.config import read_config, show_config
+    from mtnav.train.presets import train_config
+
+    cfg = train_config("quick")
+    assert cfg.task.memory.obstacle_repeats is True
+    old = show_config(cfg).replace("    obstacle_repeats: true\n", "")
+    assert "obstacle_repeats" not in old
+    (tmp_path / "config.yaml").write_text(old)
+    assert read_config(tmp_path / "config.yaml").task.memory.obstacle_repeats is False
+    (tmp_path / "config.yaml").write_text(show_config(cfg))
+    assert read_config(tmp_path / "config.yaml").task.memory.obstacle_repeats is True
 
 
 def test_tomg_threshold_and_fifo_oldest_first():
@@ -50,7 +79,7 @@ def test_tomg_threshold_and_fifo_oldest_first():
 
 
 def test_history_and_obstacle_fifo_drop_oldest():
-    m = AgentMemory(1, MemoryConfig(history_capacity=2, obstacle_capacity=2))
+    m = AgentMemory(1, MemoryConfig(history_capacity=2, obstacle_capacity=2, obstacle_repeats=False))
     m.reset(None, one([0, 0, 0, 0]), one(NO_BOX), [0.0])
     for rot in (90, 180, 270):
         m.observe(None, one([0, 0, rot, 0]), one(NO_BOX), [0.0], [True])

@@ -53,3 +53,20 @@ def test_agent_clears_recurrent_state_of_new_episodes():
     assert torch.allclose(agent.hidden[0][:, 0], fresh.hidden[0][:, 0])
     assert not torch.allclose(agent.hidden[0][:, 1], fresh.hidden[0][:, 1])
     assert not torch.allclose(h_before[0][:, 0], agent.hidden[0][:, 0])
+
+
+@pytest.mark.slow
+def test_sampled_evaluation_draws_from_the_policy_and_is_seeded(test_dataset, tmp_path):
+    """--sample: the same untrained policy, argmax against draws from its (near-uniform) distribution. The argmax
+    agent repeats one action at a fixed observation; the sampled one takes several, the same ones for one seed."""
+    from mtnav.evaluation.runner import evaluate
+
+    torch.manual_seed(0)
+    ckpt = save_checkpoint(tmp_path / "mt.pt", build_policy(preset_config("small")), {"name": "mt-small"})
+    greedy = evaluate(test_dataset, str(ckpt), "val", episodes=3)
+    a, b = (evaluate(test_dataset, str(ckpt), "val", episodes=3, sample=True, seed=5) for _ in range(2))
+    other = evaluate(test_dataset, str(ckpt), "val", episodes=3, sample=True, seed=6)
+    assert a["sampled"] and not greedy["sampled"]
+    lengths = lambda r: [e["ep_length"] for e in r["episodes"]]  # noqa: E731
+    assert lengths(a) == lengths(b) and lengths(a) != lengths(other)
+    assert a["summary"] != greedy["summary"]

@@ -21,6 +21,7 @@ from mtnav.options import Tree, apply_items, dataclass_tree
 # these refuse a typo (1e12) by name rather than in an allocation.
 MAX_MEMORY_ROWS = 1_000_000
 MAX_EPISODE_STEPS = 1_000_000
+LEGACY_OBSTACLE_REPEATS = False  # what a run or checkpoint written before `memory.obstacle_repeats` existed kept
 ZS_DETECTORS = ("open", "blind")
 
 PAPER_META_ABILITY_EPISODES = 200_000  # the paper's C
@@ -79,12 +80,19 @@ class MemoryConfig:
     field's 200-step living-room episodes), as the paper's exploration memory keeps every visited node; standing
     alone (without a task config) it is :data:`DEFAULT_HISTORY_CAPACITY`. A positive value is a FIFO of that size
     (100 was this project's earlier default).
+
+    ``obstacle_repeats``: every colliding MoveAhead adds its cell to the obstacle memory, a wall hit again included,
+    as the release's obstacle graph appends a node at every failed move (and its mean then weighs a wall by how often
+    it was hit). ``False`` keeps each cell once (this project's rule before issue #32, :data:`LEGACY_OBSTACLE_REPEATS`
+    for runs and checkpoints that predate the option): repeated bumps then leave the obstacle input unchanged, and a
+    greedy agent facing a wall sees the same observation at every bump.
     """
 
     tomg_capacity: int = TOMG_CAPACITY
     tomg_threshold: float = TOMG_THRESHOLD
     history_capacity: int = 0
     obstacle_capacity: int = OBSTACLE_CAPACITY
+    obstacle_repeats: bool = True
 
     def __post_init__(self) -> None:
         for name in ("tomg_capacity", "obstacle_capacity"):

@@ -118,7 +118,8 @@ class AgentMemory:
         if failed_move_ahead:
             cell = pose[:2] + _AHEAD[int(round(float(pose[2]) / ROTATION_STEP)) % len(_AHEAD)]
             n = int(self.obstacle_count[env])
-            if n == 0 or not (np.abs(self.obstacles[env, :n] - cell) < _CELL_TOL).all(axis=1).any():
+            if self.config.obstacle_repeats or n == 0 or \
+                    not (np.abs(self.obstacles[env, :n] - cell) < _CELL_TOL).all(axis=1).any():
                 self._push_one(self.obstacles, self.obstacle_count, env, cell)
         self._push_one(self.history, self.history_count, env, pose)
         if np.float32(target_conf) > self._threshold32:  # in float32, as the batch compares
@@ -142,6 +143,9 @@ class AgentMemory:
         return row
 
     def _add_obstacles(self, rows: np.ndarray, cells: np.ndarray) -> None:
+        if self.config.obstacle_repeats:  # every bump is a node, as the release's obstacle graph appends one
+            _push(self.obstacles, self.obstacle_count, rows, cells)
+            return
         cap = self.config.obstacle_capacity
         valid = np.arange(cap)[None, :] < self.obstacle_count[rows, None]
         same = np.all(np.abs(self.obstacles[rows] - cells[:, None, :]) < _CELL_TOL, axis=2) & valid

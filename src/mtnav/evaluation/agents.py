@@ -26,6 +26,7 @@ class AgentContext:
     observation_space: spaces.Dict
     action_space: spaces.Discrete
     env: Any = None  # the vector env; only the oracle reads it
+    greedy: bool = True  # a checkpoint acts by argmax (the field's evaluation); False: actions sampled
 
 
 @runtime_checkable

@@ -22,6 +22,10 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--episodes", type=int, default=None, metavar="N",
                    help="the first N episodes of each room type (default: all; the field uses 250)")
     p.add_argument("--out", default=None, metavar="FILE", help="results JSON to write")
+    p.add_argument("--sample", action="store_true",
+                   help="draw a checkpoint's actions from its policy (seeded by --seed) instead of taking its "
+                        "argmax, as the field does; by argmax an agent facing a wall sees the same observation "
+                        "at every bump and can repeat MoveAhead to the end of the episode")
     p.add_argument("--lists", default=None, metavar="DIR",
                    help="run the field's released episode lists in DIR ({room}_{split}_22.pkl, as SAVN/HOZ/DOA/MT "
                         "ship them) instead of the dataset's own: goals resolve to the dataset's instances of their "
@@ -57,7 +61,7 @@ def run(args: argparse.Namespace) -> int:
         torch.set_num_threads(args.threads or free_cores())
     results = evaluate(args.data, agent=args.agent, split=args.split, episodes=args.episodes, out=args.out,
                        seed=args.seed, num_envs=args.num_envs, record=args.record,
-                       task=args.task, lists=args.lists)
+                       task=args.task, lists=args.lists, sample=args.sample)
     print(f"{results['agent']} on {results['split']}: {results['evaluated']} episodes "
           f"in {results['wall_time_s']:.1f} s")
     print(format_table(results))

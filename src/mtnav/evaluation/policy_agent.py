@@ -81,7 +81,8 @@ class PolicyAgent:
 
 def _load(path: Path, payload: dict[str, Any], ctx: AgentContext) -> PolicyAgent:
     model, extra = load_checkpoint(path)
-    return PolicyAgent(model, ctx.num_envs, seed=ctx.seed, name=str(extra.get("name", path.stem)))
+    return PolicyAgent(model, ctx.num_envs, greedy=ctx.greedy, seed=ctx.seed,
+                       name=str(extra.get("name", path.stem)))
 
 
 register_checkpoint_format(FORMAT, _load)

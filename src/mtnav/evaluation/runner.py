@@ -28,7 +28,7 @@ import numpy as np
 from mtnav.constants import TARGET_CLASSES
 from mtnav.contracts import CONFIDENCE_COLUMN
 from mtnav.env.aggregate import aggregate
-from mtnav.config.task import MemoryConfig, RewardConfig, TaskConfig, with_items
+from mtnav.config.task import LEGACY_OBSTACLE_REPEATS, MemoryConfig, RewardConfig, TaskConfig, with_items
 from mtnav.env.episodes import EpisodeSpec, spec_from_episode
 from mtnav.env.scenes import SceneProvider
 from mtnav.env.transition import transition
@@ -276,6 +276,8 @@ def _trained_memory(agent: str) -> MemoryConfig:
     train = (read_payload(Path(agent)).get("extra") or {}).get("train_config") or {}
     nested = (train.get("task") or {}).get("memory") or {}
     stored = {k: v for k, v in {**train, **nested}.items() if k in MEMORY_OPTIONS}
+    if train and "obstacle_repeats" not in nested:  # trained before the option: it kept each obstacle once
+        stored["obstacle_repeats"] = LEGACY_OBSTACLE_REPEATS
     try:
         return with_items(TaskConfig(), {f"memory.{k}": v for k, v in stored.items()}, "stored memory option").memory
     except OptionError as e:
@@ -299,13 +301,14 @@ def evaluate(data: str | Path, agent: str = "random", split: str = "val", episod
              out: str | Path | None = None, seed: int = 0, num_envs: int = DEFAULT_NUM_ENVS,
              config: TaskConfig | None = None, record: bool = False,
              episode_ids: list[str] | None = None, task: Iterable[str] | Mapping[str, Any] | None = None,
-             lists: str | Path | None = None) -> dict:
+             lists: str | Path | None = None, sample: bool = False) -> dict:
     """Evaluate ``agent`` (``random``, ``oracle`` or a checkpoint path) on a split; write ``out`` if given.
 
     ``record``: store each episode's per-step data (``"steps"``, see :class:`StepRecorder`); ``episode_ids``:
     run only these episodes of the split (ids ``room/index``, e.g. ``kitchen/3``); ``task``: evaluation task
     options (:func:`eval_task_config`: ``key=value`` items or a mapping), or ``config`` the whole task;
-    ``lists``: a folder of the field's episode lists to run instead of the dataset's own (:func:`load_eval_episodes`).
+    ``lists``: a folder of the field's episode lists to run instead of the dataset's own (:func:`load_eval_episodes`);
+    ``sample``: a checkpoint's actions are drawn from its policy (seeded) instead of its argmax, the field's way.
     """
     t0 = time.perf_counter()
     dataset = OfflineDataset(data)
@@ -317,7 +320,8 @@ def evaluate(data: str | Path, agent: str = "random", split: str = "val", episod
     if cfg.mode != "eval":
         raise ValueError("evaluation needs TaskConfig(mode='eval')")
     env = VectorObjectNavEnv(scenes, min(num_envs, len(specs)), config=cfg, episodes=specs)
-    ctx = AgentContext(env.num_envs, seed, env.single_observation_space, env.single_action_space, env)
+    ctx = AgentContext(env.num_envs, seed, env.single_observation_space, env.single_action_space, env,
+                       greedy=not sample)
     policy = make_agent(agent, ctx)
     use_cells(env, policy)
     use_zero_shot(env, policy)
@@ -325,7 +329,8 @@ def evaluate(data: str | Path, agent: str = "random", split: str = "val", episod
     results = {
         "format": RESULTS_FORMAT, "version": RESULTS_VERSION, "agent": getattr(policy, "name", str(agent)),
         "agent_spec": str(agent), "data": str(dataset.root), "split": split, "seed": seed,
-        "episodes_per_room": episodes, "evaluated": len(per_episode), "recorded": record, **account,
+        "episodes_per_room": episodes, "evaluated": len(per_episode), "recorded": record, "sampled": sample,
+        **account,
         "config": cfg.to_dict(), **aggregate(per_episode), "episodes": per_episode,
         "wall_time_s": time.perf_counter() - t0,
     }

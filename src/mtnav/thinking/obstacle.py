@@ -1,7 +1,9 @@
 """Obstacle thinking: remember what blocked a move, escape deadlocks (paper, eq. 7: OT_o = mean_l F_OT(g(OT_i<l>))).
 
 Input: ``obstacles`` ``(B, D_o, 2)``, the cells one step ahead of every failed MoveAhead (x, z relative to the
-episode start; unique, FIFO, rows ``[0:obstacle_count]`` valid), and the current ``pose``. The same encoding as
+episode start; one row per bump, a wall hit again included, as the release's obstacle graph appends them, so the
+mean weighs a wall by how often it blocked; FIFO, rows ``[0:obstacle_count]`` valid; ``memory.obstacle_repeats=
+false`` keeps each cell once), and the current ``pose``. The same encoding as
 the exploration thinking over the unreachable nodes: egocentric, polar (distance, sin/cos bearing — 3 values, a
 cell has no angles of its own), two FC layers with ReLU, mean over valid nodes, tiled over the 7x7 grid. An
 agent that has collided with nothing gets 0.

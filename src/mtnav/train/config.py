@@ -25,7 +25,7 @@ from pathlib import Path
 from typing import Any
 
 from mtnav.config.model import ConfigError, ModelConfig, flat_options, model_tree, parse_overrides
-from mtnav.config.task import PROGRAM_SET, RewardConfig, TaskConfig, task_tree
+from mtnav.config.task import LEGACY_OBSTACLE_REPEATS, PROGRAM_SET, RewardConfig, TaskConfig, task_tree
 from mtnav.config.task import with_items as task_with_items
 from mtnav.errors import MissingFileError, OptionError
 from mtnav.models.presets import preset_config
@@ -248,6 +248,8 @@ class TrainConfig:
         task = data.pop("task", None) or {}
         overrides = data.pop("model_overrides", None) or {}
         flat_task = {k: data.pop(k) for k in LEGACY_TASK_OPTIONS if k in data}
+        if legacy_memory(task, flat_task):  # a run or checkpoint from before the option: it kept each obstacle once
+            flat_task["memory.obstacle_repeats"] = LEGACY_OBSTACLE_REPEATS
         if not isinstance(task, Mapping) or not isinstance(overrides, Mapping):
             raise TrainConfigError("training options 'task' and 'model_overrides' must be mappings")
         try:
@@ -266,6 +268,13 @@ class TrainConfig:
 LEGACY_TASK_OPTIONS = ("collisions", "move_ahead_on_collision", "search_reward", "history_capacity",
                        "obstacle_capacity", "tomg_threshold", "seen_threshold", "goals")
 SHORT_NAMES = {"model": "model.preset"}  # `model=paper` switches the model preset, as it always has
+
+
+def legacy_memory(task: Any, flat_task: Mapping[str, Any]) -> bool:
+    """Whether a stored task (a run's config.yaml, a checkpoint's) predates ``memory.obstacle_repeats``: it has a
+    memory section without the key, or the flat options of the oldest format."""
+    memory = task.get("memory") if isinstance(task, Mapping) else None
+    return bool(flat_task) or (isinstance(memory, Mapping) and "obstacle_repeats" not in memory)
 
 
 def _train_section() -> tuple[Tree, Tree]:
