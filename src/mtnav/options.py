@@ -113,16 +113,20 @@ def parse_items(values: Tree, kinds: Tree, items: Iterable[str] | Mapping[str, A
 
 
 INT_LIMIT = 2**63  # what a C long long (numpy's int64, torch's seeds and sizes) holds
-SEED_LIMIT = 2**31  # seeds are 0 .. 2**31 - 1 everywhere (train adds its rank; numpy's global seed takes 32 bits)
+SEED_LIMIT = 2**31  # a run's seed (train, eval): ranks and env workers derive theirs from it below 2**32
+ENV_SEED_LIMIT = 2**32  # an env's reset(seed=...): one 32-bit word, what numpy's seeding and the env workers use
 
 
-def check_seed(seed: Any, name: str = "seed") -> int:
-    """``seed`` as an int in 0 .. 2**31 - 1, or an :class:`OptionError` naming ``name``: the one rule of train,
-    eval and the Gymnasium envs."""
+def check_seed(seed: Any, name: str = "seed", limit: int = SEED_LIMIT) -> int:
+    """``seed`` as an int in 0 .. ``limit`` - 1, or an :class:`OptionError` naming ``name``. One rule for a run's
+    seed in train and eval (0 .. 2**31 - 1) and one for the Gymnasium envs' ``reset(seed=...)`` (0 .. 2**32 - 1,
+    the seeds a run derives for its envs); a number beyond them, or not an integer, is refused by name instead of
+    overflowing deep inside numpy or torch."""
+    bound = "2**31 - 1" if limit == SEED_LIMIT else "2**32 - 1" if limit == ENV_SEED_LIMIT else str(limit - 1)
     if isinstance(seed, bool) or not isinstance(seed, (int, np_integer())):
-        raise OptionError(f"{name} must be an integer in 0 .. 2**31 - 1, got {seed!r}")
-    if not 0 <= int(seed) < SEED_LIMIT:
-        raise OptionError(f"{name} must be in 0 .. 2**31 - 1, got {seed}")
+        raise OptionError(f"{name} must be an integer in 0 .. {bound}, got {seed!r}")
+    if not 0 <= int(seed) < limit:
+        raise OptionError(f"{name} must be in 0 .. {bound}, got {seed}")
     return int(seed)
 
 

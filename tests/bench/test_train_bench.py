@@ -81,7 +81,9 @@ class _CompilingTrainer:
 
 def test_the_bench_warms_up_until_compiling_is_over_and_leaves_a_later_compile_out_of_its_rate(monkeypatch):
     clock = compiled.CompileClock()
-    monkeypatch.setattr(compiled, "compile_clock", lambda: clock)  # a clock the stand-in drives, torch's untouched
+    import mtnav.speed.path as seam
+
+    monkeypatch.setattr(seam, "compile_clock", lambda: clock)  # a clock the stand-in drives, torch's untouched
     # updates 1-3 compile (the step, then the backward, then a new thread count); the 7th recompiles in the window
     trainer = _CompilingTrainer(clock, {1: 0.05, 2: 0.05, 3: 0.05, 7: 0.6})
     t0 = time.perf_counter()

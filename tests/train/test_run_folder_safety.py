@@ -175,16 +175,22 @@ def test_a_refused_option_leaves_no_run_folder(test_dataset, tmp_path, capsys, i
 
 
 @pytest.mark.parametrize("seed", ["18446744073709551616", "2147483648", "-1"])
-def test_eval_and_gym_check_seeds_as_train_does(test_dataset, capsys, seed):
+def test_eval_checks_its_seed_as_train_does(test_dataset, capsys, seed):
     assert main(["eval", "--agent", "random", "--data", str(test_dataset), "--split", "val", "--seed", seed]) == 2
     assert "--seed must be in 0 .. 2**31 - 1" in capsys.readouterr().err
+
+
+@pytest.mark.parametrize("seed", [2**64, 2**32, -1])
+def test_the_gym_envs_check_their_reset_seed(test_dataset, seed):
+    """An env's seed is one 32-bit word (the seeds a run derives for its env workers reach 2**32 - 1)."""
     import gymnasium as gym
 
     import mtnav.gym  # noqa: F401 - registers the env
 
     env = gym.make("mtnav/ObjectNav-v0", data=str(test_dataset), split="val")
-    with pytest.raises(OptionError, match=r"reset\(seed=...\) must be in 0 \.\. 2\*\*31 - 1"):
-        env.reset(seed=int(seed))
+    with pytest.raises(OptionError, match=r"reset\(seed=...\) must be in 0 \.\. 2\*\*32 - 1"):
+        env.reset(seed=seed)
+    env.reset(seed=2**32 - 1)
     env.close()
 
 

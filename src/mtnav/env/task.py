@@ -27,7 +27,7 @@ from mtnav.env.episodes import EpisodeSpec, check_episode, sample_training_episo
 from mtnav.env.memory import AgentMemory
 from mtnav.env.metrics import NEVER, EpisodeRecord, episode_metrics
 from mtnav.env.zeroshot import ZeroShotView
-from mtnav.options import check_seed
+from mtnav.options import ENV_SEED_LIMIT, check_seed
 from mtnav.env.protocol import episode_record, outcome, seen_at_start
 from mtnav.env.scenes import SceneProvider, TaskScene
 from mtnav.env.spaces import action_space, observation_space
@@ -120,7 +120,7 @@ class ObjectNavEnv(gym.Env):
         """Start the next episode; ``seed`` also restarts an evaluation list at its first episode, so that the
         same seed always gives the same episode and observation (Gymnasium's promise), on every split."""
         if seed is not None:
-            seed = check_seed(seed, "reset(seed=...)")
+            seed = check_seed(seed, "reset(seed=...)", ENV_SEED_LIMIT)
         super().reset(seed=seed)
         if seed is not None:
             self._next_episode = 0

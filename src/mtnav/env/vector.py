@@ -41,7 +41,7 @@ from mtnav.env.embeddings import embedding_table
 from mtnav.env.episodes import EpisodeSpec, check_episode, sample_training_episode
 from mtnav.env.memory import AgentMemory
 from mtnav.env.zeroshot import ZeroShotView
-from mtnav.options import check_seed
+from mtnav.options import ENV_SEED_LIMIT, check_seed
 from mtnav.env.metrics import NEVER
 from mtnav.env.protocol import outcome, seen_at_start
 from mtnav.env.scenes import SceneProvider
@@ -214,7 +214,7 @@ class VectorObjectNavEnv(EpisodeBook, VectorEnv):
     def reset(self, *, seed: int | list[int] | None = None, options: dict[str, Any] | None = None):
         if seed is not None:
             first = np.atleast_1d(np.asarray(seed, dtype=object))[0]
-            self._np_random, self._np_random_seed = seeding.np_random(check_seed(first, "reset(seed=...)"))
+            self._np_random, self._np_random_seed = seeding.np_random(check_seed(first, "reset(seed=...)", ENV_SEED_LIMIT))
         options = dict(options or {})
         unknown = sorted(set(options) - {"episodes", "training_episode"})
         if unknown:
