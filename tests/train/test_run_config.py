@@ -66,7 +66,10 @@ def test_config_yaml_is_the_nested_tree_and_older_flat_ones_still_read(tmp_path)
     legacy = {**{k: v for k, v in cfg.to_dict().items() if k != "task"}, "collisions": "any",
               "tomg_threshold": 0.5, "search_reward": "detected"}
     (tmp_path / "old.yaml").write_text(yaml.safe_dump({"train": legacy, "model": {"ignored": 1}}))
-    assert read_config(tmp_path / "old.yaml") == cfg
+    # ... and from before `memory.obstacle_repeats`: that run kept each obstacle once
+    once = cfg.replace(task=dataclasses.replace(cfg.task, memory=dataclasses.replace(cfg.task.memory,
+                                                                                     obstacle_repeats=False)))
+    assert read_config(tmp_path / "old.yaml") == once
     assert TrainConfig.from_dict(cfg.to_dict()) == cfg
 
 
