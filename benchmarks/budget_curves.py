@@ -6,8 +6,8 @@ Reads each run of ``mtnav report budget --out REPORT`` (``REPORT/runs/<row>/seed
 validations on all 1,000 val episodes every 1M steps) and writes OUT/curves.json (every validation: step, training
 episodes by then, SR, L>=5 SR, SPL, CP, bump loops and the share of each action), OUT/curves.png (against steps)
 and OUT/curves_episodes.png (against training episodes), and prints a table. Where each row stops rising is the
-first validation after which the best val SR never gains ``--delta`` points (default 3, about two standard errors
-of a 1,000-episode SR) again: what the budget rule (mtnav.train.stopping.BUDGET_RULE) is tested on.
+first validation within 3 points (about two standard errors of a 1,000-episode SR) of the best val SR the row
+reached; the budget rule (mtnav.train.stopping.BUDGET_RULE) is tested on these curves.
 """
 
 from __future__ import annotations
@@ -52,16 +52,12 @@ def read_row(folder: Path) -> list[dict]:
 
 
 def stops_rising(points: list[dict], delta: float = 3.0) -> int | None:
-    """The step of the validation after which the best SR never again rose by ``delta`` points."""
+    """The first validation within ``delta`` points of the best val SR the row reached: where it stops rising
+    (provisional while the row trains)."""
     if not points:
         return None
-    best, at = points[0]["sr"], points[0]["step"]
-    for p in points[1:]:
-        if p["sr"] >= best + delta:
-            best, at = p["sr"], p["step"]
-        elif p["sr"] > best:
-            best = p["sr"]
-    return at
+    best = max(p["sr"] for p in points)
+    return next(p["step"] for p in points if p["sr"] >= best - delta)
 
 
 def plot(curves: dict[str, list[dict]], out: Path) -> None:
@@ -99,7 +95,7 @@ def main(report: str, out: str) -> None:
     (dest / "curves.json").write_text(json.dumps(curves, indent=1) + "\n")
     plot(curves, dest)
     print("| row | validated to | best val SR (step) | L>=5 SR there | SPL there | CP there | MoveAhead there | "
-          "bump loops there | stops rising (+3 pts) |")
+          "bump loops there | within 3 points of its best from |")
     print("|---|---|---|---|---|---|---|---|---|")
     for row, points in curves.items():
         best = max(points, key=lambda p: (p["sr"], p["spl"]))

@@ -36,6 +36,7 @@ SHRINK: dict[str, tuple[dict[str, str], list[str]]] = {
     "mtnav eval": ({"250": "2"}, []),
     "mtnav viz summary": ({}, []),
     "mtnav report plateau --plan": ({}, []),
+    "mtnav report release --plan": ({}, []),
     "mtnav report plateau --embeddings": ({"plateau": TINY_REPORT, "GLOVE.hdf5": "glove.300d.txt"},
                                           ["--out", "reports/tiny"]),
     "mtnav report standard": ({"standard": TINY_REPORT, "GLOVE.hdf5": "glove.300d.txt"}, ["--out", "reports/tiny"]),
