@@ -205,10 +205,11 @@ def test_a_run_that_stopped_short_of_the_budget_s_rule_is_flagged(tmp_path) -> N
         folder = run_dir(tmp_path, Job("mt", seed)) / "metrics"
         folder.mkdir(parents=True)
         (folder / "summary.json").write_text(json.dumps({"steps": steps, "seconds": 6.0, "stop": {
-            "reason": "total_steps", "val_curve": []}}))
+            "reason": "total_steps", "val_curve": []}, "best_val": {"step": 10, "success": 0.5, "count": 1000}}))
     rows = {r["seed"]: r for r in run_records(BUDGET, tmp_path) if r["experiment"] == "mt"}
     assert rows[0]["short"] and not rows[1]["short"]
     assert "total_steps (short of the budget's rule: to be extended)" in runs_markdown([rows[0]])
+    assert "| 1,000 episodes |" in runs_markdown([rows[1]])  # how many val episodes the run chose its checkpoint on
 
 
 # ------------------------------------------------------------------------------------- checks before any job

@@ -118,17 +118,21 @@ def run_records(budget: Budget, out: Path) -> list[dict[str, Any]]:
                          "best_step": best.get("step"), "best_val_sr": None if "success" not in best
                          else round(100 * best["success"], 1), "minutes": round(s.get("seconds", 0.0) / 60, 1),
                          "seconds": float(s.get("seconds", 0.0)),
-                         "val_curve": stop.get("val_curve"), "short": stopped_short(s, lengths)})
+                         "val_curve": stop.get("val_curve"), "short": stopped_short(s, lengths),
+                         "val_episodes": best.get("count")})
     return rows
 
 
 def runs_markdown(rows: list[dict[str, Any]]) -> str:
-    lines = ["| run | stopped at | why | best val SR (step) | training min |", "|---|---|---|---|---|"]
+    lines = ["| run | stopped at | why | best val SR (step) | validated on | training min |",
+             "|---|---|---|---|---|---|"]
     for r in rows:
         best = "-" if r["best_val_sr"] is None else f"{r['best_val_sr']:.1f} ({r['best_step']:,})"
         why = r["reason"] or "not recorded (a run from before the plateau rule)"
         why += " (short of the budget's rule: to be extended)" if r.get("short") else ""
-        lines.append(f"| {r['experiment']} seed {r['seed']} | {r['steps']:,} | {why} | {best} | {r['minutes']:.1f} |")
+        count = "-" if r.get("val_episodes") is None else f"{r['val_episodes']:,} episodes"
+        lines.append(f"| {r['experiment']} seed {r['seed']} | {r['steps']:,} | {why} | {best} | {count} | "
+                     f"{r['minutes']:.1f} |")
     return "\n".join(lines)
 
 
