@@ -5,7 +5,6 @@ from __future__ import annotations
 import base64
 import hashlib
 import io
-import logging
 import os
 import zipfile
 from pathlib import Path
@@ -104,13 +103,13 @@ def make_wheel(tmp_path):
     return make
 
 
-class _Notices(logging.Handler):
-    def __init__(self) -> None:
-        super().__init__(logging.INFO)
-        self.messages: list[str] = []
 
-    def emit(self, record: logging.LogRecord) -> None:
-        self.messages.append(record.getMessage())
+
+class _Notices:
+    """The notices captured so far: ``messages`` (a live list) and ``text()`` to search across them."""
+
+    def __init__(self, lines: list[str]) -> None:
+        self.messages = lines
 
     def text(self) -> str:
         return "\n".join(self.messages)
@@ -119,13 +118,7 @@ class _Notices(logging.Handler):
 @pytest.fixture
 def notices():
     """The messages logged under ``mtnav`` (the notices the command line prints on stderr) during the test."""
-    handler = _Notices()
-    logger = logging.getLogger("mtnav")
-    before = logger.level
-    logger.addHandler(handler)
-    logger.setLevel(logging.INFO)
-    try:
-        yield handler
-    finally:
-        logger.removeHandler(handler)
-        logger.setLevel(before)
+    from mtnav.testing.logs import captured_log
+
+    with captured_log() as lines:
+        yield _Notices(lines)

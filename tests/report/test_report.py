@@ -9,9 +9,7 @@ on synthetic evaluations in tests/report/test_report_tables.py.
 from __future__ import annotations
 
 import json
-import logging
 import shutil
-from contextlib import contextmanager
 from pathlib import Path
 
 import numpy as np
@@ -32,21 +30,11 @@ TINY = str(DATA / "report_tiny.yaml")
 DDP = str(DATA / "report_ddp.yaml")
 
 
-@contextmanager
 def report_log():
     """The lines the library logs (``mtnav.*`` loggers) while the block runs."""
-    lines: list[str] = []
-    handler = logging.Handler(logging.INFO)
-    handler.emit = lambda record: lines.append(record.getMessage())
-    logger = logging.getLogger("mtnav")
-    level = logger.level
-    logger.addHandler(handler)
-    logger.setLevel(logging.INFO)
-    try:
-        yield lines
-    finally:
-        logger.removeHandler(handler)
-        logger.setLevel(level)
+    from mtnav.testing.logs import captured_log
+
+    return captured_log()
 
 
 @pytest.fixture(scope="session")
