@@ -111,21 +111,23 @@ def test_threads_zero_starts_from_the_free_cores_and_keeps_deciding(test_dataset
 
 
 @pytest.mark.slow
-def test_a_compiled_run_reports_its_compile_time(test_dataset, tmp_path, caplog):
-    """A fresh machine spends minutes of its first update compiling: the run says so, in its log and its summary."""
+def test_a_compiled_run_reports_its_compile_time(test_dataset, tmp_path):
+    """A fresh machine spends minutes of its first update compiling: the run says so, in its log and its summary.
+    (The log is read at the ``mtnav`` logger itself: once a command line has run in the process, that logger no
+    longer propagates to the root, where pytest's caplog listens.)"""
     import json
-    import logging
 
+    from mtnav.testing.logs import captured_log
     from mtnav.train.cli import compile_note
     from mtnav.train.run import train
 
     torch._dynamo.reset()
     cfg = train_config("quick", [f"data={test_dataset}", *TINY, "compile=on"])  # total_steps=80: one update
-    with caplog.at_level(logging.INFO, logger="mtnav"):
+    with captured_log() as lines:
         result = train(cfg, tmp_path / "run")
     summary = json.loads((tmp_path / "run" / "metrics" / "summary.json").read_text())
     assert result["compiled"] and summary["compile_s"] == result["compile_s"] > 0
-    said = [r.getMessage() for r in caplog.records if r.getMessage().startswith("torch.compile: ")]
+    said = [line for line in lines if line.startswith("torch.compile: ")]
     assert len(said) == 1 and "compiling the policy step in update 1 " in said[0]
     assert compile_note(result) == f" (of which {result['compile_s']:.0f} s compiling the policy step)"
     eager = train(train_config("quick", [f"data={test_dataset}", *TINY, "compile=off"]), write=False)
