@@ -108,8 +108,10 @@ ROWS: tuple[Row, ...] = (
         "visible", "`seen_threshold=C`", (("train.seen_threshold", 0.4),)),
     Row("exploration memory", "every visited node", "every state of the longest episode (201)",
         "`history_capacity=N` (a FIFO; 100 was the earlier default)", (("train.history_capacity", 0),)),
-    Row("obstacle memory", "every known unreachable node", "the 32 most recent distinct cells",
-        "`obstacle_capacity=N`", (("train.obstacle_capacity", 32),)),
+    Row("obstacle memory", "every known unreachable node (the release: a node at every failed move)",
+        "the 32 most recent bumps, a wall hit again included, as the release", "`obstacle_capacity=N`, "
+        "`obstacle_repeats=false` (each cell once, the earlier rule)",
+        (("train.obstacle_capacity", 32), ("train.obstacle_repeats", True))),
     Row("REP", "appendix: (L − distinct states) / L",
         "the same, as `rep`; `rep_path` = revisits by moves only / L is reported beside it (the paper's own tables "
         "fit `rep_path` better: its baseline has REP 5.28 < CP 12.74, impossible under its formula)",
@@ -134,13 +136,19 @@ ROWS: tuple[Row, ...] = (
     Row("zero-shot classes", "18/4 and 14/8 splits, classes not listed",
         "our splits, one/two goal classes per room type (`mtnav.models.zeroshot`); checkpoints chosen on seen-class "
         "val episodes only", "`zs_split`", (("model.zs_split", "18/4"),)),
+    Row("zero-shot detector", "unseen classes \"cannot be recognized by detectors\" during training",
+        "never detected while training; at evaluation reported by name (an open-vocabulary detector), but never "
+        "marked as the target: the agent reads its target through the embedding's similarities only",
+        "`zs_detector=blind` (never detected at evaluation either)", (("train.zs_detector", "open"),)),
     Row("checkpoint selection", "peers select on test", "on val; test is for final numbers", "—"),
     Row("evaluation episodes", "the first 250 of each room type (1,000)",
         "all episodes of the lists unless `--episodes N`; `mtnav report quick` uses 125 a room type",
         "`mtnav eval --episodes 250`"),
     Row("episode time", "seconds per episode in the simulator",
         "our batched evaluation's wall time per episode: not comparable", "—"),
-    Row("RoboTHOR test", "60 train / 15 val apartments", "the same; val doubles as test", "—"),
+    Row("RoboTHOR test", "60 train / 15 val apartments; the 15 val ones reported",
+        "checkpoints chosen on the 5 Val1 apartments (the val split), the 10 Val2-3 apartments reported (the test "
+        "split): selection never sees a reported episode", "—"),
 )
 
 
