@@ -214,7 +214,8 @@ class VectorObjectNavEnv(EpisodeBook, VectorEnv):
     def reset(self, *, seed: int | list[int] | None = None, options: dict[str, Any] | None = None):
         if seed is not None:
             first = np.atleast_1d(np.asarray(seed, dtype=object))[0]
-            self._np_random, self._np_random_seed = seeding.np_random(check_seed(first, "reset(seed=...)", ENV_SEED_LIMIT))
+            seed = check_seed(first, "reset(seed=...)", ENV_SEED_LIMIT)
+            self._np_random, self._np_random_seed = seeding.np_random(seed)
         options = dict(options or {})
         unknown = sorted(set(options) - {"episodes", "training_episode"})
         if unknown:
@@ -262,7 +263,8 @@ class VectorObjectNavEnv(EpisodeBook, VectorEnv):
         d1 = self.bank.dist[self.target, ns].astype(np.int64)
         out = outcome(self.config, self.meta, a, collided, success, was_visited, conf,
                       self.bank.class_visible[ns, self.target], located,
-                      self.bank.dist[self.target, s].astype(np.int64), d1, self.t, self.max_steps, truth)
+                      self.bank.dist[self.target, s].astype(np.int64), d1, self.t, self.max_steps,
+                      None if self.zero_shot is None else truth)
         newly = act & ~located & out.seen
         self.first_seen[newly] = self.t[newly]
         reward = np.where(act, out.reward, 0.0).astype(np.float64)
