@@ -222,3 +222,16 @@ def test_config_show_of_a_missing_folder_says_so(tmp_path, capsys):
     assert "no such run folder" in err
     assert main(["config", "show", str(tmp_path)]) == 2
     assert "a folder without a config.yaml" in capsys.readouterr().err
+
+
+def test_a_rollout_the_machine_cannot_hold_is_refused_before_the_run_folder(test_dataset, tmp_path, capsys,
+                                                                             monkeypatch):
+    """A fact of the machine that trains: refused by `mtnav train` before it writes anything, while the same
+    config still reads on a machine that only shows it."""
+    import mtnav.train.config as config
+
+    monkeypatch.setattr(config, "physical_memory", lambda: 2**20)  # a 1 MiB machine
+    run = tmp_path / "run"
+    assert main(["train", "quick", f"data={test_dataset}", *TINY, "total_steps=40", "--run-dir", str(run)]) == 2
+    assert "need about" in capsys.readouterr().err and not run.exists()
+    assert main(["config", "show", "quick", "num_envs=4"]) == 0

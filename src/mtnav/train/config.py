@@ -58,7 +58,8 @@ SAMPLE_BYTES = 512 * 7 * 7 * 4
 
 
 def check_rollout_memory(num_envs: int, rollout: int, trainer: str, memory: int | None = None) -> None:
-    """Refuse a batched rollout (``num_envs`` x ``rollout`` samples) that the machine's memory cannot hold."""
+    """Refuse a batched rollout (``num_envs`` x ``rollout`` samples) that the machine's memory cannot hold: a fact of
+    the machine that trains, checked before a training writes anything (a config read elsewhere is not refused)."""
     if trainer == "a3c":
         return
     memory = physical_memory() if memory is None else memory
@@ -184,7 +185,6 @@ class TrainConfig:
             value = getattr(self, f.name)
             if isinstance(value, float) and not math.isfinite(value):
                 raise TrainConfigError(f"training option {f.name!r} must be a finite number, got {value}")
-        check_rollout_memory(self.num_envs, self.rollout, self.trainer)
         if self.total_steps == 0 and self.total_episodes == 0:
             raise TrainConfigError("training options 'total_steps' and 'total_episodes' are both 0: set one to cap "
                                    "the run")

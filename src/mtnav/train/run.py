@@ -20,7 +20,9 @@ from mtnav.errors import AlreadyExistsError, MissingFileError, NotAFolderError
 from mtnav.fileio import run_lock
 from mtnav.options import flat
 from mtnav.train.common import latest_run_dir, new_run_dir
-from mtnav.train.config import TrainConfig, TrainConfigError, read_config, run_tree, write_config
+from mtnav.train.config import (
+    TrainConfig, TrainConfigError, check_rollout_memory, read_config, run_tree, write_config,
+)
 
 log = logging.getLogger(__name__)
 
@@ -154,10 +156,11 @@ def _resolve_on_rank0(cfg: TrainConfig, run_dir: str | Path | None, resume: bool
 
 
 def check_run_options(cfg: TrainConfig) -> None:
-    """What the config cannot know by itself: the dataset exists and the device is there."""
+    """What the config cannot know by itself: the dataset exists, the device is there, the rollout fits in memory."""
     from mtnav.train.common import pick_device
     from mtnav.train.envs import open_dataset
 
+    check_rollout_memory(cfg.num_envs, cfg.rollout, cfg.trainer)
     open_dataset(cfg.data)
     pick_device(cfg.device)
 
