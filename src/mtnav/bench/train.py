@@ -121,13 +121,10 @@ class Steady(NamedTuple):
 def _across_ranks(done: bool, compiled_s: float) -> tuple[bool, float]:
     """(any rank is done, the most any rank compiled): ranks step in lockstep (every update all-reduces their
     gradients), so they must stop at the same update or one waits forever for the others' next all-reduce."""
-    import torch.distributed as dist
+    from mtnav.train.reduce import max_over_ranks
 
-    if not (dist.is_available() and dist.is_initialized()):
-        return done, compiled_s
-    t = torch.tensor([float(done), float(compiled_s)], dtype=torch.float64)
-    dist.all_reduce(t, op=dist.ReduceOp.MAX)
-    return bool(t[0].item() > 0), float(t[1].item())
+    most_done, most_compiled = max_over_ranks([float(done), compiled_s])
+    return most_done > 0, most_compiled
 
 
 def _warm_up(trainer: Any, clock: Any) -> int:

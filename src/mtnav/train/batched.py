@@ -37,6 +37,7 @@ from mtnav.train.envs import (
     RmaWindow, close_rma_window, make_train_env, observation_tensors, open_dataset, rma_window, train_scenes,
 )
 from mtnav.train.losses import LossParts, a2c_loss, action_stats, ppo_loss
+from mtnav.train.reduce import any_rank, average_gradients, broadcast_module, sum_over_ranks
 from mtnav.train.state import env_state, rng_state, set_env_state, set_rng_state
 from mtnav.train.storage import RolloutStorage
 from mtnav.thinking.cells import CELLS
@@ -84,9 +85,7 @@ class BatchedTrainer:
             ids = [self.device.index] if self.device.type == "cuda" else None
             self.net = nn.parallel.DistributedDataParallel(self.policy, device_ids=ids)
         elif self.distributed:  # every rank starts from rank 0's weights, as DDP would broadcast them
-            with torch.no_grad():
-                for tensor in [*self.policy.parameters(), *self.policy.buffers()]:
-                    dist.broadcast(tensor, src=0)
+            broadcast_module(self.policy)
         # fused: one pass over each parameter instead of six (the paper-size model's 10M parameters: about 16 ms a
         # step against 88 on one core); the same update to float rounding (tests/train/test_train_batched.py)
         self.optimizer = torch.optim.Adam(self.policy.parameters(), lr=cfg.lr, eps=cfg.adam_eps, amsgrad=cfg.amsgrad,
@@ -117,16 +116,12 @@ class BatchedTrainer:
 
     # --------------------------------------------------------------------------------------------- helpers
     def _sum(self, value: float) -> int:
-        if not self.distributed:
-            return int(value)
-        t = torch.tensor([float(value)], device=self.device)
-        dist.all_reduce(t)
-        return int(t.item())
+        return sum_over_ranks(value, self.device)
 
     def _finished(self) -> bool:
         done = self.book.finished(self.steps, self.episodes)
         if self.distributed and self.cfg.plateau_window:  # rank 0 alone validates: every rank takes its verdict
-            done = self._sum(float(done)) > 0
+            done = any_rank(done, self.device)
         return done
 
     # --------------------------------------------------------------------------------------------- rollout
@@ -171,28 +166,12 @@ class BatchedTrainer:
         self.optimizer.zero_grad(set_to_none=True)
         self.speed.backward(parts.total)
         if self.distributed and self.net is self.policy:
-            self._average_gradients()
+            average_gradients(list(self.policy.parameters()), self.world)
         norm = nn.utils.clip_grad_norm_(self.policy.parameters(), self.cfg.max_grad_norm)
         if not torch.isfinite(norm):
             raise TrainingError(self._nan_message(f"gradient norm {float(norm)}"))
         self.optimizer.step()
         return float(norm)
-
-    def _average_gradients(self) -> None:
-        """The mean of the ranks' gradients, in one all-reduce of one flat buffer (what DDP does, for a kept graph:
-        each rank's loss is the mean over its equal share of the environments, so this is the whole batch's)."""
-        params = [p for p in self.policy.parameters() if p.requires_grad]
-        for p in params:
-            if p.grad is None:
-                p.grad = torch.zeros_like(p)
-        flat = torch.cat([p.grad.reshape(-1) for p in params])
-        dist.all_reduce(flat)
-        flat /= self.world
-        offset = 0
-        for p in params:
-            n = p.numel()
-            p.grad.copy_(flat[offset:offset + n].view_as(p))
-            offset += n
 
     def _nan_message(self, what: str) -> str:
         last = self.book.last_ckpt
@@ -202,10 +181,7 @@ class BatchedTrainer:
 
     def _check_finite(self, loss: torch.Tensor) -> None:
         """All ranks agree whether the loss is finite, so one NaN stops them all instead of hanging the rest."""
-        bad = torch.tensor([0.0 if torch.isfinite(loss) else 1.0], device=self.device)
-        if self.distributed:
-            dist.all_reduce(bad)
-        if bad.item() > 0:
+        if any_rank(not bool(torch.isfinite(loss)), self.device):
             raise TrainingError(self._nan_message(f"loss ({float(loss.detach())} on rank {self.rank})"))
 
     def update(self) -> dict[str, float]:
