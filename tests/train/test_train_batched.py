@@ -72,16 +72,16 @@ def test_truncated_checkpoint_is_refused_by_name(test_dataset, tmp_path):
 
 
 def test_nan_loss_stops_without_writing_a_checkpoint(test_dataset, tmp_path, monkeypatch):
-    import mtnav.train.batched as batched
+    import mtnav.train.algos.a2c as a2c
 
-    original = batched.a2c_loss
+    original = a2c.a2c_loss
 
     def broken(*args, **kwargs):
         parts = original(*args, **kwargs)
         parts.total = parts.total * float("nan")
         return parts
 
-    monkeypatch.setattr(batched, "a2c_loss", broken)
+    monkeypatch.setattr(a2c, "a2c_loss", broken)
     with pytest.raises(TrainingError, match="non-finite loss.*without writing a checkpoint"):
         train(_cfg(test_dataset, "total_steps=160"), tmp_path / "nan")
     assert checkpoint_files(tmp_path / "nan" / "checkpoints") == []

@@ -36,7 +36,8 @@ from mtnav.train.config import TrainConfig
 from mtnav.train.envs import (
     RmaWindow, close_rma_window, make_train_env, observation_tensors, open_dataset, rma_window, train_scenes,
 )
-from mtnav.train.losses import LossParts, a2c_loss, action_stats, ppo_loss
+from mtnav.train.algos import UPDATES, Learner, Rollout
+from mtnav.train.losses import LossParts, action_stats
 from mtnav.train.reduce import any_rank, average_gradients, broadcast_module, sum_over_ranks
 from mtnav.train.state import env_state, rng_state, set_env_state, set_rng_state
 from mtnav.train.storage import RolloutStorage
@@ -91,11 +92,12 @@ class BatchedTrainer:
         self.optimizer = torch.optim.Adam(self.policy.parameters(), lr=cfg.lr, eps=cfg.adam_eps, amsgrad=cfg.amsgrad,
                                           fused=self.device.type in ("cpu", "cuda"))
         self.keys = self.speed.keys
-        self._graph: tuple[list, list] | None = None
         space = self.env.single_observation_space
         shapes = {} if self.keep_graph else {  # a kept graph needs no replay, so no stored observations
             k: (tuple(space[k].shape), _torch_dtype(space[k].dtype)) for k in self.keys}
         self.storage = RolloutStorage(cfg.rollout, cfg.num_envs, shapes, self.device)
+        self.rollout = Rollout(self.storage)  # the last one collected
+        self.learner = Learner(self._replay, self._learn, cfg)
 
         # counters: global over ranks
         self.steps = 0
@@ -135,7 +137,7 @@ class BatchedTrainer:
         st.start(self.hidden)
         self.hidden = st.hidden0
         clock = env.training_episodes = self.started
-        self._graph = ([], []) if self.keep_graph else None
+        self.rollout = Rollout(st, ([], []) if self.keep_graph else None)
         ended = 0
         with self.speed.rollout():
             for _ in range(self.cfg.rollout):
@@ -148,9 +150,9 @@ class BatchedTrainer:
                 done = torch.as_tensor(terminated | truncated, dtype=torch.float32, device=self.device)
                 st.insert(obs, self.mask, action, log_prob, value.detach(),
                           torch.as_tensor(reward, dtype=torch.float32, device=self.device), done)
-                if self._graph is not None:
-                    self._graph[0].append(logits)
-                    self._graph[1].append(value)
+                if self.rollout.graph is not None:
+                    self.rollout.graph[0].append(logits)
+                    self.rollout.graph[1].append(value)
                 self.mask = 1.0 - done
                 ended += self.book.stats.add_info(info)
             self.hidden = (self.hidden[0].detach(), self.hidden[1].detach())
@@ -184,39 +186,21 @@ class BatchedTrainer:
         if any_rank(not bool(torch.isfinite(loss)), self.device):
             raise TrainingError(self._nan_message(f"loss ({float(loss.detach())} on rank {self.rank})"))
 
-    def update(self) -> dict[str, float]:
-        """One update on the rollout just collected: A2C's one step, or PPO's epochs of minibatches."""
+    def update(self, rollout: Rollout | None = None) -> dict[str, float]:
+        """One update on ``rollout`` (default: the one just collected): A2C's one step, or PPO's epochs of
+        minibatches (:mod:`mtnav.train.algos`)."""
         self.policy.train()
-        return self._a2c_update() if self.cfg.trainer == "a2c" else self._ppo_update()
+        return UPDATES[self.cfg.trainer](rollout or self.rollout, self.learner)
 
-    def _a2c_update(self) -> dict[str, float]:
-        cfg, st = self.cfg, self.storage
-        if self._graph is not None:  # the rollout's own forward passes
-            logits, values = torch.cat(self._graph[0]), torch.cat(self._graph[1])
-            self._graph = None
-        else:
-            logits, values = self.speed.replay(self.net, st.flat_obs(), st.hidden_of(), st.masks.reshape(-1))
-        parts = a2c_loss(logits, values, st.actions.reshape(-1), st.advantages.reshape(-1), st.returns.reshape(-1),
-                         cfg.entropy_coef, cfg.value_coef)
+    def _replay(self, idx: torch.Tensor | None) -> tuple[torch.Tensor, torch.Tensor]:
+        st = self.storage
+        if idx is None:
+            return self.speed.replay(self.net, st.flat_obs(), st.hidden_of(), st.masks.reshape(-1))
+        return self.speed.replay(self.net, st.flat_obs(idx), st.hidden_of(idx), st.masks[:, idx].reshape(-1))
+
+    def _learn(self, parts: LossParts) -> float:
         self._check_finite(parts.total)
-        return {**parts.floats(), "grad_norm": self._step(parts)}
-
-    def _ppo_update(self) -> dict[str, float]:
-        cfg, st = self.cfg, self.storage
-        logs: list[dict[str, float]] = []
-        per = cfg.num_envs // cfg.ppo_minibatches  # minibatches of whole environments keep LSTM sequences intact
-        for _ in range(cfg.ppo_epochs):
-            order = torch.randperm(cfg.num_envs, device=self.device)
-            for k in range(cfg.ppo_minibatches):
-                idx = order[k * per:(k + 1) * per]
-                logits, values = self.speed.replay(self.net, st.flat_obs(idx), st.hidden_of(idx),
-                                                   st.masks[:, idx].reshape(-1))
-                parts = ppo_loss(logits, values, st.actions[:, idx].reshape(-1), st.log_probs[:, idx].reshape(-1),
-                                 st.advantages[:, idx].reshape(-1), st.returns[:, idx].reshape(-1), cfg.ppo_clip,
-                                 cfg.entropy_coef, cfg.value_coef)
-                self._check_finite(parts.total)
-                logs.append({**parts.floats(), "grad_norm": self._step(parts)})
-        return {k: float(np.mean([d[k] for d in logs])) for k in logs[0]}
+        return self._step(parts)
 
     # --------------------------------------------------------------------------------------------- loop
     def train(self) -> dict[str, Any]:
