@@ -33,7 +33,7 @@ def real_observation(cfg, batch: int, keys) -> dict[str, torch.Tensor]:
     rng = np.random.default_rng(0)
     for _ in range(10):
         obs, *_ = env.step(rng.integers(0, 5, size=batch))  # no Done: the episodes go on
-    return {k: v.clone() for k, v in observation_tensors(obs, model_cfg, torch.device("cpu"), keys).items()}
+    return {k: v.clone() for k, v in observation_tensors(obs, torch.device("cpu"), keys).items()}
 
 
 def timed(fn: Callable[[], object], seconds: float = 1.0) -> float:

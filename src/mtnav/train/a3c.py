@@ -119,7 +119,7 @@ def _work(rank: int, cfg: TrainConfig, shared: nn.Module, adam_state: list, coun
         logits_l, values_l, actions, rewards = [], [], [], []
         ended = False
         for _ in range(cfg.a3c_rollout):
-            batch = observation_tensors({k: obs[k][None] for k in keys}, model_cfg, device, keys)
+            batch = observation_tensors({k: obs[k][None] for k in keys}, device, keys)
             logits, value, hidden, _ = local(batch, hidden)
             action = torch.multinomial(torch.softmax(logits.detach(), -1), 1).squeeze(-1)
             obs, reward, terminated, truncated, info = env.step(int(action))
@@ -138,7 +138,7 @@ def _work(rank: int, cfg: TrainConfig, shared: nn.Module, adam_state: list, coun
             last = torch.zeros(1)
         else:
             with torch.no_grad():
-                batch = observation_tensors({k: obs[k][None] for k in keys}, model_cfg, device, keys)
+                batch = observation_tensors({k: obs[k][None] for k in keys}, device, keys)
                 _, last, _, _ = local(batch, hidden)
         values = torch.cat(values_l)
         r = torch.tensor(rewards).unsqueeze(1)

@@ -141,7 +141,7 @@ class BatchedTrainer:
         ended = 0
         with self.speed.rollout():
             for _ in range(self.cfg.rollout):
-                obs = observation_tensors(self.obs, self.model_cfg, self.device, self.keys)
+                obs = observation_tensors(self.obs, self.device, self.keys)
                 logits, value, self.hidden = self.speed.step(obs, self.hidden, self.mask)
                 logits_d = logits.detach()
                 action = torch.multinomial(torch.softmax(logits_d, -1), 1).squeeze(-1)
@@ -156,7 +156,7 @@ class BatchedTrainer:
                 self.mask = 1.0 - done
                 ended += self.book.stats.add_info(info)
             self.hidden = (self.hidden[0].detach(), self.hidden[1].detach())
-            last_value = self.speed.value(observation_tensors(self.obs, self.model_cfg, self.device, self.keys),
+            last_value = self.speed.value(observation_tensors(self.obs, self.device, self.keys),
                                           self.hidden, self.mask)
         st.compute_returns(last_value, self.cfg.gamma, self.cfg.gae_lambda)
         self._local_started = env.training_episodes - clock

@@ -188,9 +188,10 @@ def class_embeddings(model: ModelConfig) -> np.ndarray | None:
     return class_embedding_matrix(model.embeddings, model.embedding_dim).numpy()
 
 
-def observation_tensors(obs: dict[str, np.ndarray], model: ModelConfig, device: torch.device,
+def observation_tensors(obs: dict[str, np.ndarray], device: torch.device,
                         keys: Sequence[str] | None = None) -> dict[str, torch.Tensor]:
-    """The env's numpy batch as tensors on ``device`` (zero-copy on CPU), only the keys the model reads."""
+    """The env's numpy batch as tensors on ``device`` (zero-copy on CPU), only the keys the model reads (a
+    zero-shot model's view of its target is the env's: :mod:`mtnav.env.zeroshot`)."""
     out = {}
     for key in keys if keys is not None else obs:
         arr = obs[key]
