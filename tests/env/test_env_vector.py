@@ -141,6 +141,8 @@ def test_bank_expands_compact_scenes_in_one_call_equal_to_each_scene(test_datase
         local = g - int(bank.offsets[k])
         np.testing.assert_array_equal(image[i], bank.scenes[k].data.resnet(local)[0])
         np.testing.assert_array_equal(objects[i], bank.scenes[k].data.object_matrix(local)[0])
+    # the scenes' object rows are held once: each scene's table views the bank's pooled array
+    assert all(s.data.features.object_table._rows.base is bank._object_rows for s in bank.scenes)
     # a store that caches its maps (or any other kind of store) takes the per-scene path
     stores = [s.data.features for s in bank.scenes]
     assert shared_tables(stores) is not None and shared_tables(stores + [object()]) is None

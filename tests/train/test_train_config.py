@@ -101,7 +101,9 @@ def test_only_the_train_bench_takes_options(capsys):
     from mtnav.cli.main import main
 
     assert main(["bench", "env", "precision=fp32"]) == 2
-    assert "only `mtnav bench train` takes key=value options" in capsys.readouterr().err
+    assert "only `mtnav bench train` and `rows` take key=value options" in capsys.readouterr().err
+    assert main(["bench", "train", "--jobs", "2"]) == 2
+    assert "only `mtnav bench rows` takes --rows, --jobs" in capsys.readouterr().err
 
 
 def test_run_folder_errors_are_one_line_and_come_before_anything_is_written(tmp_path, capsys, test_dataset):

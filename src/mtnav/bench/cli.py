@@ -17,6 +17,7 @@ BENCHES: dict[str, tuple[str, str]] = {
     "data": ("mtnav.bench.data", "bench_data"),
     "env": ("mtnav.bench.env", "bench_env_cli"),
     "model": ("mtnav.bench.model", "bench_model_cli"),
+    "rows": ("mtnav.bench.rows", "bench_rows_cli"),
     "train": ("mtnav.bench.train", "bench_train_cli"),
 }
 
@@ -32,8 +33,16 @@ def register(sub: argparse._SubParsersAction) -> None:
                    help="train only: also measure the batched trainer beside a deliberate CPU hog (a busy machine)")
     p.add_argument("--procs", type=int, default=None, metavar="N",
                    help="train only: also measure the batched trainer as N one-thread ranks (mtnav train --procs N)")
+    p.add_argument("--rows", default=None, metavar="A,B",
+                   help="rows only: the experiments to time (default baseline,it_st,mt,doa)")
+    p.add_argument("--jobs", type=int, default=None, metavar="N",
+                   help="rows only: one-thread runs side by side, as a budget's jobs (default 2)")
+    p.add_argument("--budget", default=None, help="rows only: the report budget whose options the rows train with "
+                   "(default budget)")
+    p.add_argument("--runs", default=None, metavar="OUT",
+                   help="rows only: a report folder; each row starts from its runs/ROW/seed0 best checkpoint")
     p.add_argument("options", nargs="*", metavar="key=value",
-                   help="train only: training options for the batched trainer, e.g. precision=fp32 num_envs=64")
+                   help="train and rows: training options for the batched trainer, e.g. precision=fp32 num_envs=64")
     p.set_defaults(func=run)
 
 
@@ -43,8 +52,10 @@ def _resolve(name: str) -> Callable[[argparse.Namespace], dict]:
 
 
 def run(args: argparse.Namespace) -> int:
-    if args.options and args.name != "train":
-        raise OptionError(f"only `mtnav bench train` takes key=value options, got {' '.join(args.options)}")
+    if args.options and args.name not in ("train", "rows"):
+        raise OptionError(f"only `mtnav bench train` and `rows` take key=value options, got {' '.join(args.options)}")
+    if (args.rows or args.jobs or args.budget or args.runs) and args.name != "rows":
+        raise OptionError("only `mtnav bench rows` takes --rows, --jobs, --budget and --runs")
     if (args.preset or args.hog or args.procs) and args.name != "train":
         raise OptionError("only `mtnav bench train` takes --preset, --hog and --procs")
     figures = _resolve(args.name)(args)

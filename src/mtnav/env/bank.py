@@ -2,9 +2,8 @@
 steps with a handful of numpy gathers and no Python loop over environments.
 
 Global state ``g`` of scene ``k`` is ``offsets[k] + local``; ``succ`` holds global indices (−1 stays −1).
-Object matrices are still per scene: :meth:`SceneBank.features` groups a batch by scene and calls each scene's
-``object_matrix`` once; the ResNet maps of compact scenes (the mtnav default) expand in one call for the whole
-batch, else per scene too.
+Compact scenes on one table set (the mtnav default) pool their object rows (:meth:`ObjectTable.pool`), so a
+batch's object matrices are one gather and its ResNet maps one expansion; other stores go per scene in the batch.
 
 Compact scenes can also give their maps factored (``cells=True``): each map as the (49,) rows of
 :attr:`SceneBank.cell_table` its cells hold, the table holding only the cell features these scenes use, plus one
@@ -21,6 +20,7 @@ import numpy as np
 from mtnav.constants import NUM_CLASSES
 from mtnav.env.scenes import SceneProvider, TaskScene
 from mtnav.offline.compact import shared_tables
+from mtnav.offline.store import ObjectTable
 from mtnav.perception.features import N_CELLS, N_IMAGE_VARIANTS
 from mtnav.perception.vocabulary import N_CODES
 from mtnav.contracts import DETECTION_ROW_DIM, RESNET_SHAPE
@@ -50,6 +50,9 @@ class SceneBank:
         if self._tables is not None:
             self._codes = [st.view_codes for st in stores]
             self._salt = np.array([st.salt for st in stores], np.int64)
+            # a batch's object matrices and view codes in one gather each, with no loop over its scenes
+            self._all_codes = np.concatenate(self._codes)
+            self._object_rows, self._object_index = ObjectTable.pool([st.object_table for st in stores])
         self._cell_table: np.ndarray | None = None
         self._cell_of_row: np.ndarray | None = None
 
@@ -100,9 +103,10 @@ class SceneBank:
         """ResNet maps (B, 512, 7, 7) — or with ``cells`` their (B, 49) int64 rows of :attr:`cell_table` — and
         object matrices (B, 22, 261) of global ``states``.
 
-        Object matrices are gathered per scene present in the batch. The maps of compact scenes that share their
-        tables are expanded in one call over the whole batch (their view codes gathered per scene, a salt per
-        state); other scenes' maps come from one ``resnet`` call per scene. The maps keep the memory order the
+        Compact scenes that share their tables give a whole batch in two gathers and one call: the object
+        matrices from the pooled rows, the view codes, and the maps expanded from those codes (a salt per state).
+        Other scenes give theirs per scene present in the batch (one ``object_matrix`` and one ``resnet`` call
+        each). The maps keep the memory order the
         store gives (a compact store's are cell-major views: copying them into a C-ordered batch would be a
         transpose, the most expensive step of all). ``objects`` is filled in place when given (rows in the order
         of ``states``).
@@ -117,9 +121,13 @@ class SceneBank:
             return (np.empty((0, N_CELLS), np.int64) if cells else np.empty((0,) + RESNET_SHAPE, np.float32)), objects
         scene = self.scene_of[states]
         local = states - self.offsets[scene]
-        batched = self._tables is not None
-        codes = np.empty((b, 49), np.uint16) if batched else None
-        image = None
+        if self._tables is not None:
+            np.take(self._object_rows, self._object_index[states], axis=0, out=objects)
+            codes = self._all_codes[states]
+            if cells:
+                return self._cell_of_row[self._tables.cell_rows(codes, local, salt=self._salt[scene])], objects
+            return self._tables.expand_resnet(codes, local, salt=self._salt[scene]), objects
+        image = None  # other stores: per scene present in the batch
         order = np.argsort(scene, kind="stable")
         cut = (np.flatnonzero(np.diff(scene[order])) + 1).tolist()
         for a, e in zip([0, *cut], [*cut, b]):
@@ -134,16 +142,9 @@ class SceneBank:
                 rows = order[a:e]
                 at = local[rows]
                 objects[rows] = data.object_matrix(at)
-            if batched:
-                codes[rows] = self._codes[k][at]
-                continue
             maps = data.resnet(at)
             image = image if image is not None else empty_maps_like(maps, b)
             image[rows] = maps[0] if e - a == 1 else maps
-        if cells:
-            return self._cell_of_row[self._tables.cell_rows(codes, local, salt=self._salt[scene])], objects
-        if batched:
-            image = self._tables.expand_resnet(codes, local, salt=self._salt[scene])
         return image, objects
 
 

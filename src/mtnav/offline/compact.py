@@ -305,6 +305,11 @@ class CompactStore:
             raise ValueError(f"FeatureTables.expand_detr gave {rows.shape}, want ({b - a}, {DETR_DIM})")
         return rows
 
+    @property
+    def object_table(self) -> ObjectTable:
+        """The object rows of every state (a scene bank pools the tables of its scenes: :meth:`ObjectTable.pool`)."""
+        return self._objects
+
     def object_matrix(self, states: int | np.ndarray) -> np.ndarray:
         if isinstance(states, (int, np.integer)) and 0 <= states < len(self.features.view_codes):
             return self._objects.matrix(int(states))[None]  # one row gather, no index array (the env's step)

@@ -6,6 +6,7 @@ detection of the state (ties: the first in file order), as 256 appearance + box/
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from typing import Protocol
 
 import numpy as np
@@ -92,6 +93,22 @@ class ObjectTable:
     def matrix(self, states: np.ndarray | int) -> np.ndarray:
         """(B, 22, 261) matrices of ``states`` (checked indices); (22, 261) for one int state."""
         return self._rows.take(self._row[states], axis=0)
+
+    @staticmethod
+    def pool(tables: Sequence["ObjectTable"]) -> tuple[np.ndarray, np.ndarray]:
+        """``(rows, index)``: the rows of all ``tables`` in one array, which each table then views (nothing is held
+        twice), and ``index (S, 22)`` int32, the rows of the tables' states one after another, so the matrices of
+        states of many tables are one gather: ``rows.take(index[states], axis=0)``."""
+        rows = np.concatenate([t._rows for t in tables])
+        if len(rows) >= 2**31:
+            raise ValueError(f"{len(rows)} object rows do not fit an int32 index")
+        index, start = [], 0
+        for t in tables:
+            index.append((t._row + start).astype(np.int32))
+            t._rows = rows[start:start + len(t._rows)]  # the same values, now a view of the pooled array
+            start += len(t._rows)
+        rows.flags.writeable = False
+        return rows, np.concatenate(index)
 
 
 __all__ = ["FeatureStore", "as_states", "best_per_label", "ObjectTable"]

@@ -93,8 +93,7 @@ class DirectedObjectAttention(nn.Module):
         """``(B, 22)`` attention from the current view: pooled image ``(B, 512)`` + target query against confident
         objects."""
         batch = objects.shape[0]
-        confident = (objects[..., CONFIDENCE_COLUMN] >= self.conf_threshold).to(objects.dtype)
-        filtered = objects * confident[..., None]  # DOA's confidence filter
+        confident = (objects[..., CONFIDENCE_COLUMN] >= self.conf_threshold).to(objects.dtype)  # DOA's filter
         query = torch.relu(self.query(torch.cat((pooled, self.target_embed(target)), dim=-1)))
         per_head = query.shape[-1] // self.heads
         q = query.view(batch, self.heads, per_head)
@@ -103,7 +102,11 @@ class DirectedObjectAttention(nn.Module):
         key_weight = self.key.weight.view(self.heads, per_head, OBJECT_ROW_DIM)
         folded = torch.bmm(q.transpose(0, 1), key_weight).transpose(0, 1)  # (B, heads, 262), batched over heads
         offset = (q * self.key.bias.view(self.heads, per_head)).sum(-1)  # (B, heads)
-        scores = (torch.bmm(filtered, folded.transpose(1, 2)) + offset[:, None, :]) / per_head**0.5  # (B, 22, heads)
+        # The filter zeroes an object's row, so it zeroes that row's score: applied to the (B, heads, 22) scores
+        # instead of the (B, 22, 262) rows. Heads first: the gradient of `folded` is then a wide matmul
+        # (heads x 22 @ 22 x 262) instead of a 262 x 22 @ 22 x heads one, which MKL runs 5-20x slower on a CPU.
+        raw = torch.bmm(folded, objects.transpose(1, 2)) * confident[:, None, :]  # (B, heads, 22)
+        scores = (raw.transpose(1, 2) + offset[:, None, :]) / per_head**0.5  # (B, 22, heads)
         return torch.softmax(self.head_mix(scores).squeeze(-1), dim=-1)
 
     def forward(
@@ -111,6 +114,27 @@ class DirectedObjectAttention(nn.Module):
     ) -> torch.Tensor:
         share = torch.softmax(self.branch_logits, dim=0)
         return share[0] * self.intrinsic(target, similarity) + share[1] * self.view_adaptive(pooled, objects, target)
+
+
+def object_rows_map(linear: nn.Linear, objects: torch.Tensor) -> torch.Tensor:
+    """``linear(objects)`` (262 -> 49 on each of the ``(B, 22)`` rows), the matmul taken on detected rows alone.
+
+    A class the state does not detect has a zero detection row (only its target-indicator column may be set),
+    and a state detects about 1 class in 10, so on a CPU the dense matmul spends nine tenths of its time (and of
+    its weight gradient's) on rows whose product is the bias plus the indicator's column. The same function,
+    up to float rounding; dense where a data-dependent shape would hurt (a GPU, ``torch.compile``) and under
+    bf16 autocast (whose dense matmul rounds its output)."""
+    if objects.device.type != "cpu" or torch.compiler.is_compiling() or torch.is_autocast_enabled("cpu"):
+        return linear(objects)
+    weight, bias = linear.weight, linear.bias
+    detection = objects[..., :TARGET_INDICATOR_COLUMN]
+    out = bias + objects[..., TARGET_INDICATOR_COLUMN:] * weight[:, TARGET_INDICATOR_COLUMN]  # (B, 22, 49)
+    # rows of non-zero norm: one vectorised pass, 13x faster than ne(0).any(-1); a row whose every value is
+    # under 1e-19 may count as zero, which moves its product by less than the bias's float rounding
+    hit = (torch.linalg.vector_norm(detection, dim=-1) != 0).view(-1).nonzero().squeeze(1)
+    flat = detection.reshape(-1, TARGET_INDICATOR_COLUMN).index_select(0, hit)
+    products = flat @ weight[:, :TARGET_INDICATOR_COLUMN].t()
+    return out.reshape(-1, out.shape[-1]).index_add(0, hit, products).view(out.shape)
 
 
 class SearchEncoder(ThinkingEncoder):
@@ -131,7 +155,7 @@ class SearchEncoder(ThinkingEncoder):
             objects = torch.cat((objects[..., :TARGET_INDICATOR_COLUMN], similarity[..., None]), dim=-1)
         pooled = self.image.read(obs)
         weights = self.attention(pooled, objects, target, similarity)  # (B, 22)
-        rows = torch.relu(self.object_map(objects)) * weights[..., None]  # (B, 22, 49)
+        rows = torch.relu(object_rows_map(self.object_map, objects)) * weights[..., None]  # (B, 22, 49)
         return self.dropout(rows.view(-1, NUM_CLASSES, GRID, GRID))
 
 
