@@ -87,6 +87,21 @@ def plot(curves: dict[str, list[dict]], out: Path) -> None:
         plt.close(fig)
 
 
+def test_summaries(root: Path) -> dict[str, dict]:
+    """Each tested row's iTHOR test evaluation (the report's own, ``evals/ROW/seed0.json``): its summary and its
+    figures by room type."""
+    out = {}
+    for row in ROWS:
+        path = root / "evals" / row / "seed0.json"
+        if not path.is_file():
+            continue
+        ev = json.loads(path.read_text())
+        out[row] = {"by_room_type": ev["breakdown"]["room_type"], "checkpoint": "best-on-val",
+                    "evaluated": ev["evaluated"], "report_key": ev["report_key"], "split": ev["split"],
+                    "summary": ev["summary"]}
+    return out
+
+
 def main(report: str, out: str) -> None:
     root, dest = Path(report), Path(out)
     dest.mkdir(parents=True, exist_ok=True)
@@ -94,6 +109,7 @@ def main(report: str, out: str) -> None:
     curves = {row: points for row, points in curves.items() if points}
     (dest / "curves.json").write_text(json.dumps(curves, indent=1) + "\n")
     plot(curves, dest)
+    (dest / "test.json").write_text(json.dumps(test_summaries(root), indent=1, sort_keys=True) + "\n")
     print("| row | validated to | best val SR (step) | L>=5 SR there | SPL there | CP there | MoveAhead there | "
           "bump loops there | within 3 points of its best from |")
     print("|---|---|---|---|---|---|---|---|---|")

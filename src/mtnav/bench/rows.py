@@ -15,6 +15,7 @@ from __future__ import annotations
 import argparse
 import multiprocessing as mp
 import os
+import queue
 import time
 from pathlib import Path
 from typing import Any
@@ -90,12 +91,21 @@ def bench_row(row: str, budget: str, data: str | None, options: list[str], check
                                             os.getpid())) for _ in range(jobs)]
     for p in procs:
         p.start()
-    got = [results.get(timeout=seconds + 900) for _ in procs]
-    for p in procs:
-        p.join()
-    bad = [p.exitcode for p in procs if p.exitcode != 0]
-    if bad:
-        raise RuntimeError(f"bench rows: a job of {row!r} exited with code {bad[0]} (its error is above)")
+    got: list[dict[str, Any]] = []
+    try:
+        while len(got) < jobs:  # a job that dies (its error is on stderr) never reports: stop, do not wait
+            try:
+                got.append(results.get(timeout=1.0))
+            except queue.Empty:
+                bad = [p.exitcode for p in procs if p.exitcode not in (None, 0)]
+                if bad:
+                    raise RuntimeError(f"bench rows: a job of {row!r} exited with code {bad[0]} (its error is "
+                                       "above)") from None
+    finally:
+        for p in procs:
+            if len(got) < jobs:
+                p.terminate()  # the others wait at the barrier for the one that died
+            p.join()
     rates = [g["rate"] for g in got]
     shares = {k: sum(g["shares"][k] for g in got) / len(got) for k in got[0]["shares"]}
     return {"steps_per_s": round(sum(rates), 1), "per_job": [round(r, 1) for r in rates],

@@ -9,8 +9,10 @@
 # some rows missing (seed 0 of every row first). iTHOR is tested on 250 episodes of each room type (1,000);
 # RoboTHOR on 500 episodes of its Val2-3 apartments (its test split here; Val1 chooses the checkpoints). The
 # paper-size MT is a check row of 5M steps.
-# plan: rates measured in the budget study's first sitting on a 2-core Xeon, one job beside another (env steps/s):
-# Baseline 11-14k, IT+ST 6.6k, DOA 4.0k, MT 3.0k (MT-like rows alike; RoboTHOR as its iTHOR row).
+# plan: each job's rate as one of two side by side, measured idle on a 2-core AMD EPYC by `mtnav bench rows --runs
+# BUDGET_DIR` (the budget study's trained checkpoints, after the throughput work of #32; env steps/s): Baseline
+# 15.4k, IT+ST 9.45k, DOA 9.8k, MT 6.8k; the other MT-like rows at MT's rate, RoboTHOR as its iTHOR row, the
+# paper-size MT as measured before. Validation adds about 2 % (2-10 s a million steps on 1,000 val episodes).
 description: every row of the paper at the release's budget (small model, 30M env steps a run, val on all 1,000 val episodes every 1M; 3 seeds; paper-size MT 5M, 1 seed)
 seeds: [0, 1, 2]
 seed_counts: {mt_paper: 1}
@@ -31,5 +33,5 @@ experiments: [random, baseline, it_st, doa, mt, it_st_nt, it_st_nt_et, no_mtc, n
 figure_experiment: mt
 plan:
   steps: {default: 30000000, mt_paper: 5000000}
-  rates: {default: 3000, baseline: 12000, robothor_baseline: 12000, it_st: 6600, doa: 4000, robothor_doa: 4000,
+  rates: {default: 6800, baseline: 15400, robothor_baseline: 15400, it_st: 9450, doa: 9800, robothor_doa: 9800,
           mt_paper: 350}
