@@ -149,3 +149,34 @@ def test_registration_refuses_a_clash_and_a_bad_reward_term() -> None:
 
             def build_encoder(self, cfg):
                 return CollisionEncoder()
+
+
+def test_the_papers_five_thinkings_are_announced_as_plugins_are():
+    """pyproject.toml announces the paper's five in the plug-in group, each by the module that registers it."""
+    import importlib
+    import tomllib
+    from pathlib import Path
+
+    from mtnav.contracts import ENTRY_POINT_GROUP, PAPER_THINKINGS
+    from mtnav.thinking import get_thinking
+
+    project = tomllib.loads((Path(__file__).resolve().parents[2] / "pyproject.toml").read_text())
+    group = project["project"]["entry-points"][ENTRY_POINT_GROUP]
+    assert sorted(group) == sorted(PAPER_THINKINGS)
+    for name, module in group.items():
+        registered = get_thinking(name)
+        assert type(registered).__module__ == module == importlib.import_module(module).__name__
+
+
+def test_a_source_tree_without_entry_points_still_registers_the_five():
+    """Run from a source tree that was never installed (no entry points at all): the five are imported by name."""
+    import subprocess
+    import sys
+    from pathlib import Path
+
+    code = ("import importlib.metadata as m; m.entry_points = lambda **kw: []; "
+            "from mtnav.thinking import registered_thinkings; print(sorted(registered_thinkings()))")
+    src = str(Path(__file__).resolve().parents[2] / "src")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True,
+                         env={"PYTHONPATH": src, "PATH": ""})
+    assert out.stdout.strip() == str(sorted(["exploration", "intuition", "navigation", "obstacle", "search"]))

@@ -26,8 +26,9 @@ Adding a sixth thinking, with options of its own, is one module and one registra
     # then: preset_config("mt", ["thinkings=intuition,search,collision", "collision_channels=16"])
 """
 
+import importlib
+
 from mtnav.contracts import GRID, PAPER_THINKINGS, Option
-from mtnav.thinking import exploration, intuition, navigation, obstacle, search  # noqa: F401  (registers them)
 from mtnav.thinking.base import (
     InputSpec,
     Thinking,
@@ -40,7 +41,13 @@ from mtnav.thinking.base import (
 from mtnav.thinking.collaboration import MultipleThinkingCollaboration
 from mtnav.contracts import load_plugins
 
-load_plugins()  # thinkings of other packages (entry-point group mtnav.thinkings), after the names above exist
+# Every thinking, the paper's five included, comes from the entry-point group mtnav.thinkings (pyproject.toml),
+# imported once the names above exist. A source tree run without installing has no entry points: its own five
+# are then imported by name, as their entry points would.
+load_plugins()
+for _name in PAPER_THINKINGS:
+    if _name not in registered_thinkings():
+        importlib.import_module(f"mtnav.thinking.{_name}")
 
 __all__ = [
     "GRID", "PAPER_THINKINGS", "InputSpec", "MultipleThinkingCollaboration", "Option", "Thinking", "ThinkingEncoder",
