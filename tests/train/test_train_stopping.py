@@ -150,6 +150,9 @@ def test_a_finished_run_extended_under_a_longer_rule_equals_the_run_trained_unde
 BASELINE_30M = [35.3, 33.1, 35.4, 37.1, 41.1, 44.8, 46.7, 48.9, 49.8, 48.5, 50.6, 51.9, 52.1, 52.5, 50.8, 53.5, 54.1,
                 48.7, 50.3, 53.2, 50.5, 52.9, 53.0, 52.3, 50.5, 53.8, 53.0, 53.2, 53.3]
 DOA_30M = [(1, 32.9), (2, 37.8), (3, 45.7), (4, 47.0), (5, 51.2), (7, 56.8), (12, 59.8), (20, 65.2), (29, 69.6)]
+# the budget study's IT+ST, seed 0 (docs/results/budget/curves.json): val SR at 1M, 2M, ..., 30M
+IT_ST_30M = [35.6, 38.9, 42.2, 55.2, 58.0, 63.6, 67.3, 66.2, 70.2, 66.8, 64.7, 67.3, 69.4, 72.5, 70.6, 72.2, 72.9,
+             69.9, 70.9, 71.0, 72.1, 73.8, 72.0, 72.8, 74.1, 73.1, 75.2, 75.9, 74.5, 75.4]
 
 
 def test_the_budget_rule_on_the_curves_it_was_chosen_from():
@@ -163,3 +166,15 @@ def test_the_budget_rule_on_the_curves_it_was_chosen_from():
     assert _first_stop(BUDGET_RULE, baseline) == 22_000_000
     assert _first_stop(BUDGET_RULE, [(m * 1_000_000, sr) for m, sr in DOA_30M]) is None
     assert _first_stop(PlateauRule(1_000_000, 2.0, 3_000_000), baseline) == 3_000_000
+
+
+def test_the_budget_rule_would_stop_it_st_three_points_short_so_the_report_trains_a_fixed_budget():
+    """IT+ST's best by 9M is 70.2 and by 19M 72.9 (at 17M): 2.7 points in 10M, so the rule stops it at 19M. It went
+    on to 75.9 at 28M, 3.0 points more; the release report keeps its fixed 30M for that reason."""
+    from mtnav.train.stopping import BUDGET_RULE
+
+    it_st = _curve(*IT_ST_30M, every=1_000_000)
+    stop = _first_stop(BUDGET_RULE, it_st)
+    assert stop == 19_000_000
+    best_then = max(sr for step, sr in it_st if step <= stop)
+    assert (best_then, max(sr for _, sr in it_st)) == (72.9, 75.9)
