@@ -7,7 +7,7 @@ validations on all 1,000 val episodes every 1M steps) and writes OUT/curves.json
 episodes by then, SR, L>=5 SR, SPL, CP, bump loops and the share of each action), OUT/curves.png (against steps)
 and OUT/curves_episodes.png (against training episodes), and prints a table. Where each row stops rising is the
 first validation within 3 points (about two standard errors of a 1,000-episode SR) of the best val SR the row
-reached; the budget rule (mtnav.train.stopping.BUDGET_RULE) is tested on these curves.
+reached; the budget rule (mtnav.config.stopping.BUDGET_RULE) is tested on these curves.
 """
 
 from __future__ import annotations

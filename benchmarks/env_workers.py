@@ -15,7 +15,7 @@ import time
 import numpy as np
 
 from mtnav.env.workers import WorkerVectorEnv
-from mtnav.train.presets import train_config
+from mtnav.config.train_presets import train_config
 from mtnav.train.envs import _worker_env, open_dataset, train_scenes
 
 

@@ -21,9 +21,9 @@ UPDATE_PATH = ("train/batched.py", "train/algos/base.py", "train/algos/a2c.py", 
 
 def config_passes(data: Path) -> dict[str, int]:
     """Calls of the options parser and of TrainConfig.validate during one tiny `mtnav train` (in this process)."""
-    import mtnav.options as options
+    import mtnav.config.options as options
     from mtnav.cli.main import main
-    from mtnav.train import config
+    from mtnav.config import train as config
 
     counts = {"parse_items": 0, "validate": 0}
     parse, validate = options.parse_items, config.TrainConfig.validate

@@ -18,7 +18,7 @@ from collections.abc import Callable
 import torch
 
 from mtnav.models.policy import build_policy
-from mtnav.train.presets import train_config
+from mtnav.config.train_presets import train_config
 from mtnav.train.envs import make_train_env, observation_tensors, open_dataset, train_scenes
 
 

@@ -14,7 +14,7 @@ import time
 import torch.distributed as dist
 
 from mtnav.train.batched import BatchedTrainer
-from mtnav.train.presets import train_config
+from mtnav.config.train_presets import train_config
 
 
 def main(data: str, preset: str = "quick", *options: str, seconds: float = 10.0) -> None:

@@ -11,7 +11,7 @@ import tempfile
 from pathlib import Path
 
 from mtnav.testing.datasets import build_test_dataset
-from mtnav.train.presets import train_config
+from mtnav.config.train_presets import train_config
 from mtnav.train.run import train
 
 TINY = ["num_envs=8", "rollout=10", "val_episodes=2", "val_envs=4", "progress=false", "threads=1", "lstm_hidden=32",

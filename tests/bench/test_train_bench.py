@@ -14,7 +14,7 @@ import mtnav.speed.compile as compiled
 from mtnav.train.batched import BatchedTrainer
 from mtnav.bench.train import _steady, bench_procs
 import pytest
-from mtnav.train.presets import train_config
+from mtnav.config.train_presets import train_config
 
 pytestmark = pytest.mark.slow
 
@@ -101,7 +101,7 @@ RANK = textwrap.dedent("""
     import torch.distributed as dist
     import mtnav.bench.train as bench
     from mtnav.train.batched import BatchedTrainer
-    from mtnav.train.presets import train_config
+    from mtnav.config.train_presets import train_config
 
     rank, uri, data = int(sys.argv[1]), sys.argv[2], sys.argv[3]
     if rank == 1:  # a clock at half speed: on its own this rank would ask for twice the updates of rank 0

@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from mtnav.models.presets import preset_config
+from mtnav.config.model_presets import preset_config
 from mtnav.bench.train import step_flops
 
 

@@ -16,7 +16,7 @@ from mtnav.errors import (
 from mtnav.experiments.spec import ExperimentError
 from mtnav.config.model import ConfigError
 from mtnav.offline.errors import DatasetError
-from mtnav.train.config import TrainConfigError
+from mtnav.config.train import TrainConfigError
 
 
 def _run_raising(monkeypatch, exc: BaseException) -> int:

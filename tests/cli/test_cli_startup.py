@@ -14,8 +14,8 @@ def test_help_does_not_import_torch():
 
 def test_help_lists_the_presets_of_the_registries():
     from mtnav.cli.main import build_parser
-    from mtnav.models.presets import preset_names
-    from mtnav.train.presets import train_preset_names
+    from mtnav.config.model_presets import preset_names
+    from mtnav.config.train_presets import train_preset_names
 
     parser = build_parser()
     sub = next(a for a in parser._actions if a.dest == "command").choices

@@ -23,7 +23,7 @@ from mtnav.errors import DiskFullError
 from mtnav.fileio import TEMP_RE, append_text, atomic_write_text, is_disk_full
 from mtnav.offline.manifest import read_manifest
 from mtnav.testing.datasets import TEST_SCENES
-from mtnav.train.presets import train_config
+from mtnav.config.train_presets import train_config
 from mtnav.train.run import train
 
 pytestmark = pytest.mark.data

@@ -5,7 +5,7 @@ from __future__ import annotations
 import pytest
 
 from mtnav.errors import OptionError
-from mtnav.options import apply_items, flat, parse_items
+from mtnav.config.options import apply_items, flat, parse_items
 
 VALUES = {"train": {"lr": 1e-4, "total_steps": 0, "data": "data/ithor", "amsgrad": True},
           "task": {"collisions": "move_ahead", "rewards": {"success": 5.0, "search": 0.01}},
@@ -49,7 +49,7 @@ def test_bad_items_name_the_option(item, message):
 
 def test_a_key_given_twice_is_an_error_naming_it_and_both_values():
     from mtnav.errors import OptionError
-    from mtnav.options import unique_keys
+    from mtnav.config.options import unique_keys
 
     unique_keys(["seed=0", "lr=1e-4", "not-an-option"])  # distinct keys; non key=value items are the parser's
     with pytest.raises(OptionError, match=r"option 'seed' is given twice \(seed=0 and seed=1\): give it once"):

@@ -53,8 +53,8 @@ def test_obstacles_once_each_keeps_the_earlier_rule():
 def test_runs_and_checkpoints_from_before_the_option_keep_each_obstacle_once(tmp_path):
     """A config.yaml (or a checkpoint's config) written before `memory.obstacle_repeats` existed was trained with
     each obstacle kept once: resuming or evaluating it must not change its memory; a new run gets the release's."""
-    from mtnav.train.config import read_config, show_config
-    from mtnav.train.presets import train_config
+    from mtnav.config.train import read_config, show_config
+    from mtnav.config.train_presets import train_config
 
     cfg = train_config("quick")
     assert cfg.task.memory.obstacle_repeats is True

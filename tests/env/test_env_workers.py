@@ -10,7 +10,7 @@ import pytest
 import torch
 
 from mtnav.env.workers import WorkerError, WorkerVectorEnv
-from mtnav.train.presets import train_config
+from mtnav.config.train_presets import train_config
 from mtnav.train.envs import _worker_env, train_scenes, open_dataset
 from mtnav.train.run import train
 from mtnav.train.state import env_state, set_env_state

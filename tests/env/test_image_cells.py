@@ -19,7 +19,7 @@ from mtnav.offline.writer import dense_from_store, write_scene
 from mtnav.perception.features import scene_salt
 from mtnav.speed.cell_tape import CellTape
 from mtnav.thinking.cells import CELLS, CellInput, cell_key
-from mtnav.train.presets import train_config
+from mtnav.config.train_presets import train_config
 from mtnav.train.envs import open_dataset, train_scenes
 from mtnav.train.run import train
 from offline_support import compact_for, small_scene, tables
@@ -222,7 +222,7 @@ def test_evaluation_on_cells_scores_as_on_maps(test_dataset):
     from mtnav.config.task import TaskConfig
     from mtnav.evaluation.policy_agent import PolicyAgent
     from mtnav.evaluation.runner import load_eval_episodes, run_episodes, use_cells
-    from mtnav.models.presets import preset_config
+    from mtnav.config.model_presets import preset_config
 
     ds = OfflineDataset(test_dataset)
     provider = SceneProvider(ds)

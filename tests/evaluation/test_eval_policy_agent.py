@@ -14,7 +14,7 @@ import torch
 from mtnav.evaluation.policy_agent import PolicyAgent
 from mtnav.models.checkpoint import save_checkpoint
 from mtnav.models.policy import build_policy
-from mtnav.models.presets import preset_config
+from mtnav.config.model_presets import preset_config
 
 
 @pytest.mark.slow

@@ -6,7 +6,7 @@ import pytest
 
 from mtnav.cli.main import main
 from mtnav.evaluation.runner import eval_task_config, evaluate
-from mtnav.train.presets import train_config
+from mtnav.config.train_presets import train_config
 from mtnav.train.run import train
 
 
@@ -45,7 +45,7 @@ def test_the_memories_come_from_the_checkpoint_and_the_metric_rules_do_not(test_
     """obstacle_capacity, tomg_threshold and history_capacity are part of the agent: evaluation keeps a checkpoint's
     unless told otherwise; seen_threshold decides SSR/NSNPL, so it is the evaluation's own (the default 0.4)."""
     from mtnav.evaluation.runner import eval_task_config
-    from mtnav.train.presets import train_config
+    from mtnav.config.train_presets import train_config
     from mtnav.train.run import train
 
     items = [f"data={test_dataset}", "total_steps=80", "num_envs=8", "rollout=10", "val_episodes=1", "val_envs=2",

@@ -8,7 +8,7 @@ from pathlib import Path
 from mtnav.experiments import schedule
 from mtnav.experiments.runner import Job, preflight, run_dir, train_config_for
 from mtnav.experiments.spec import load_budget, load_experiment
-from mtnav.train.config import write_config
+from mtnav.config.train import write_config
 
 BUDGET = """
 description: order test

@@ -5,7 +5,7 @@ from __future__ import annotations
 import pytest
 
 from mtnav.config.model import ConfigError, ModelConfig, parse_overrides
-from mtnav.models.presets import SIZES, preset_config, preset_names
+from mtnav.config.model_presets import SIZES, preset_config, preset_names
 from mtnav.thinking import PAPER_THINKINGS
 
 

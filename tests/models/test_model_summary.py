@@ -29,7 +29,7 @@ def test_cli_model_summary(capsys) -> None:
 
 
 def test_summary_names_the_inputs_and_the_whole_config(capsys) -> None:
-    from mtnav.models.presets import preset_config
+    from mtnav.config.model_presets import preset_config
 
     assert main(["model", "summary", "baseline", "size=small"]) == 0
     last = json.loads(capsys.readouterr().out.strip().splitlines()[-1])

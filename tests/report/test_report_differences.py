@@ -43,7 +43,7 @@ def test_every_switch_of_the_table_can_be_set():
     import re
 
     from mtnav.report.differences import ROWS
-    from mtnav.train.presets import train_config
+    from mtnav.config.train_presets import train_config
 
     filled = {"N": "7", "C": "0.5", "P": "0.1"}
     items = set()

@@ -26,7 +26,7 @@ from mtnav.report import paper
 from mtnav.report.build import _jsonable_table, render, run_records, runs_markdown, write_report
 from mtnav.report.markdown import table_markdown
 from mtnav.report.tables import all_tables
-from mtnav.train.config import write_config
+from mtnav.config.train import write_config
 
 EXPECTED_TABLES = ["table1", "table2", "table3", "table9", "table5", "table7", "table8", "table10", "table11",
                    "table12"]

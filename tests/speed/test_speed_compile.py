@@ -9,7 +9,7 @@ import torch
 from mtnav.speed.lstm_tape import InputTape
 from mtnav.train.batched import BatchedTrainer
 from mtnav.speed.compile import AUTO_MIN_STEPS, PolicyStep, compile_clock, wants_compile
-from mtnav.train.presets import train_config
+from mtnav.config.train_presets import train_config
 
 TINY = ["num_envs=8", "rollout=10", "val_episodes=2", "val_envs=4", "progress=false", "threads=1",
         "lstm_hidden=32", "fusion_channels=4", "total_steps=80", "dropout=0"]
@@ -42,7 +42,7 @@ def test_one_process_compiles_one_model_after_another():
     per-code-object cache would otherwise hit its recompile limit; the limit is lowered here to show it at once)."""
     from mtnav.models.observation import dummy_observation
     from mtnav.models.policy import build_policy
-    from mtnav.models.presets import preset_config
+    from mtnav.config.model_presets import preset_config
 
     obs = dummy_observation(2)
     # torch's own patch, not pytest's monkeypatch: its undo deletes a config entry it did not find in the module's
@@ -65,7 +65,7 @@ def test_a_failed_compile_falls_back_to_eager(monkeypatch):
     """A compiler that fails (no C++ compiler, an unsupported op) costs speed, never the run."""
     from mtnav.models.observation import dummy_observation
     from mtnav.models.policy import build_policy
-    from mtnav.models.presets import preset_config
+    from mtnav.config.model_presets import preset_config
 
     def broken(fn, **kwargs):
         def run(*args):

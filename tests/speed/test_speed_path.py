@@ -11,8 +11,8 @@ import torch
 from mtnav.speed.cell_tape import CellTape
 from mtnav.speed.lstm_tape import InputTape
 from mtnav.train.batched import BatchedTrainer
-from mtnav.train.config import TrainConfigError
-from mtnav.train.presets import train_config
+from mtnav.config.train import TrainConfigError
+from mtnav.config.train_presets import train_config
 
 TINY = ["rollout=5", "num_envs=4", "progress=false", "threads=1", "compile=off", "val_episodes=2", "val_envs=4",
         "total_steps=40"]

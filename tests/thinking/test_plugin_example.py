@@ -56,7 +56,7 @@ print(total_reward(turn, 1, *args(ROTATE_LEFT)) - total_reward(plain, 1, *args(R
 print(total_reward(turn, 0, *args(ROTATE_RIGHT)) - total_reward(plain, 0, *args(ROTATE_RIGHT)))
 batch = np.array([ROTATE_LEFT, MOVE_AHEAD, ROTATE_RIGHT])
 print(np.round(total_reward(turn, 1, *args(batch)) - total_reward(plain, 1, *args(batch)), 6).tolist())
-from mtnav.models.presets import preset_config
+from mtnav.config.model_presets import preset_config
 from mtnav.train.envs import reward_config
 print(reward_config(preset_config("mt", ["%s", "turn_penalty=-0.004"])).extra)
 """ % THINKINGS

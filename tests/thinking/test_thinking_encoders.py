@@ -7,7 +7,7 @@ import torch
 import torch.nn.functional as F
 
 from mtnav.models.observation import dummy_observation
-from mtnav.models.presets import preset_config
+from mtnav.config.model_presets import preset_config
 from mtnav.thinking import MultipleThinkingCollaboration, get_thinking
 from mtnav.thinking.exploration import polar_history
 from mtnav.thinking.geometry import egocentric_xz, polar

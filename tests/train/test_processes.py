@@ -106,7 +106,7 @@ def test_killing_an_a3c_trainer_leaves_no_workers(test_dataset):
     script = textwrap.dedent("""
         import sys, time
         from mtnav.train.a3c import A3CTrainer
-        from mtnav.train.presets import train_config
+        from mtnav.config.train_presets import train_config
         cfg = train_config("quick", [f"data={sys.argv[1]}", "trainer=a3c", "workers=1", "total_steps=10000000",
                                      "progress=false", "lstm_hidden=32", "fusion_channels=4"])
         t = A3CTrainer(cfg)

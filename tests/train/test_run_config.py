@@ -9,10 +9,10 @@ import pytest
 import yaml
 
 from mtnav.config.task import TaskConfig
-from mtnav.train.config import (
+from mtnav.config.train import (
     TrainConfig, TrainConfigError, from_run_tree, read_config, run_tree, with_items, write_config,
 )
-from mtnav.train.presets import train_config
+from mtnav.config.train_presets import train_config
 
 
 def test_every_section_is_set_by_path_or_by_name():
@@ -81,7 +81,7 @@ def test_a_task_option_of_the_wrong_type_or_rule_is_named():
 
 
 def test_a_resumed_run_compares_what_the_items_set(tmp_path):
-    from mtnav.train.config import item_fields
+    from mtnav.config.train import item_fields
     from mtnav.train.run import resolve_run
 
     cfg = train_config("quick", ["seed=3"])

@@ -18,8 +18,8 @@ import pytest
 from mtnav.cli.main import main
 from mtnav.errors import InUseError, OptionError
 from mtnav.fileio import RUN_LOCK_FILE, run_lock
-from mtnav.train.config import TrainConfigError, check_rollout_memory, read_config
-from mtnav.train.presets import train_config
+from mtnav.config.train import TrainConfigError, check_rollout_memory, read_config
+from mtnav.config.train_presets import train_config
 from mtnav.train.run import train
 
 TINY = ["num_envs=4", "rollout=5", "val_episodes=1", "val_envs=2", "progress=false", "threads=1",
@@ -228,7 +228,7 @@ def test_a_rollout_the_machine_cannot_hold_is_refused_before_the_run_folder(test
                                                                              monkeypatch):
     """A fact of the machine that trains: refused by `mtnav train` before it writes anything, while the same
     config still reads on a machine that only shows it."""
-    import mtnav.train.config as config
+    import mtnav.config.train as config
 
     monkeypatch.setattr(config, "physical_memory", lambda: 2**20)  # a 1 MiB machine
     run = tmp_path / "run"

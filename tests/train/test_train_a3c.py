@@ -12,7 +12,7 @@ import torch
 
 from mtnav.train.a3c import A3CTrainer
 from mtnav.train.common import TrainingError
-from mtnav.train.presets import train_config
+from mtnav.config.train_presets import train_config
 
 pytestmark = pytest.mark.slow
 

@@ -10,7 +10,7 @@ import torch
 from mtnav.models.checkpoint import CheckpointError, load_checkpoint
 from mtnav.train.batched import BatchedTrainer
 from mtnav.train.common import TrainingError
-from mtnav.train.presets import train_config
+from mtnav.config.train_presets import train_config
 from mtnav.train.run import train
 from mtnav.train.state import checkpoint_files, load_train_state
 
@@ -131,7 +131,7 @@ def test_bf16_autocast_follows_the_fp32_gradient(test_dataset):
 
 
 def test_precision_option_is_checked(test_dataset):
-    from mtnav.train.config import TrainConfigError
+    from mtnav.config.train import TrainConfigError
 
     with pytest.raises(TrainConfigError, match="'precision' is 'fp8'"):
         _cfg(test_dataset, "precision=fp8")

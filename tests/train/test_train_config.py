@@ -4,9 +4,9 @@ from __future__ import annotations
 
 import pytest
 
-from mtnav.models.presets import preset_config
-from mtnav.train.config import TrainConfigError, read_config, write_config
-from mtnav.train.presets import train_config
+from mtnav.config.model_presets import preset_config
+from mtnav.config.train import TrainConfigError, read_config, write_config
+from mtnav.config.train_presets import train_config
 from mtnav.train.envs import reward_config
 from mtnav.train.run import resolve_run
 from mtnav.env.scenes import SceneProvider
@@ -154,7 +154,7 @@ def test_resume_takes_the_runs_own_data_and_options_may_follow_the_flags(tmp_pat
 
 
 def test_paper_and_quick_presets_share_the_studied_schedule():
-    from mtnav.train.presets import LEARNING_SCHEDULE, QUICK_BATCH
+    from mtnav.config.train_presets import LEARNING_SCHEDULE, QUICK_BATCH
 
     paper, quick = train_config("paper"), train_config("quick")
     assert {k: getattr(paper, k) for k in LEARNING_SCHEDULE} == LEARNING_SCHEDULE

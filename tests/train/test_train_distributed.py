@@ -14,7 +14,7 @@ pytestmark = pytest.mark.slow
 
 SCRIPT = """
 import json, os, sys
-from mtnav.train.presets import train_config
+from mtnav.config.train_presets import train_config
 from mtnav.train.run import train
 cfg = train_config("quick", [f"data={sys.argv[1]}", "num_envs=4", "rollout=10", "total_steps=240", "threads=1",
                              "val_episodes=2", "val_envs=2", "progress=false", "lstm_hidden=32", "fusion_channels=4"])

@@ -8,10 +8,10 @@ import pytest
 import torch
 
 from mtnav.train import bookkeeping
-from mtnav.train.config import TrainConfigError
-from mtnav.train.presets import train_config
+from mtnav.config.train import TrainConfigError
+from mtnav.config.train_presets import train_config
 from mtnav.train.run import train
-from mtnav.train.stopping import PlateauRule, stop_reason
+from mtnav.config.stopping import PlateauRule, stop_reason
 
 RULE = PlateauRule(window=1_000_000, delta=2.0, min_steps=1_500_000)
 
@@ -160,7 +160,7 @@ def test_the_budget_rule_on_the_curves_it_was_chosen_from():
     threshold, so it stops; at 21M the gain over 11M was 54.1 - 50.6 = 3.5 and it went on. DOA gains 8.4 and 9.8
     points over the 10M windows ending at 20M and 29M: it never stops. The plateau rule (2 points over 1M, not
     before 3M) had stopped the Baseline at 3M."""
-    from mtnav.train.stopping import BUDGET_RULE
+    from mtnav.config.stopping import BUDGET_RULE
 
     baseline = _curve(*BASELINE_30M, every=1_000_000)
     assert _first_stop(BUDGET_RULE, baseline) == 22_000_000
@@ -171,7 +171,7 @@ def test_the_budget_rule_on_the_curves_it_was_chosen_from():
 def test_the_budget_rule_would_stop_it_st_three_points_short_so_the_report_trains_a_fixed_budget():
     """IT+ST's best by 9M is 70.2 and by 19M 72.9 (at 17M): 2.7 points in 10M, so the rule stops it at 19M. It went
     on to 75.9 at 28M, 3.0 points more; the release report keeps its fixed 30M for that reason."""
-    from mtnav.train.stopping import BUDGET_RULE
+    from mtnav.config.stopping import BUDGET_RULE
 
     it_st = _curve(*IT_ST_30M, every=1_000_000)
     stop = _first_stop(BUDGET_RULE, it_st)

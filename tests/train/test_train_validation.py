@@ -6,7 +6,7 @@ from mtnav.constants import CLASS_INDEX
 from mtnav.models.zeroshot import unseen_classes
 from mtnav.offline.reader import OfflineDataset
 from mtnav.train.common import Validator
-from mtnav.train.presets import train_config
+from mtnav.config.train_presets import train_config
 
 
 def _validator(data, model: str, *extra: str) -> Validator:

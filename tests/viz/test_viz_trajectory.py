@@ -114,7 +114,7 @@ def test_viz_cli_draws_a_checkpoint_episode(test_dataset, tmp_path, capsys):
     from mtnav.cli.main import main
     from mtnav.models.checkpoint import save_checkpoint
     from mtnav.models.policy import build_policy
-    from mtnav.models.presets import preset_config
+    from mtnav.config.model_presets import preset_config
 
     torch.manual_seed(0)
     ckpt = save_checkpoint(tmp_path / "mt.pt", build_policy(preset_config("small")), {"name": "mt-small"})

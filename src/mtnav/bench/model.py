@@ -20,7 +20,7 @@ import torch
 from mtnav.constants import NUM_CLASSES
 from mtnav.models.observation import dummy_observation
 from mtnav.models.policy import build_policy
-from mtnav.models.presets import preset_config
+from mtnav.config.model_presets import preset_config
 from mtnav.models.summary import count_parameters
 
 TARGET_MS_B1 = 5.0

@@ -30,7 +30,7 @@ def _trainer_config(row: str, budget_name: str, data: str | None, options: list[
     """The row's training config under the budget, on one thread, never ending, writing nothing."""
     from mtnav.experiments.runner import train_config_for
     from mtnav.experiments.spec import load_budget, load_experiment
-    from mtnav.train.config import with_items
+    from mtnav.config.train import with_items
 
     budget, exp = load_budget(budget_name), load_experiment(row)
     cfg = train_config_for(exp, budget, 0, Path("."), threads=1)

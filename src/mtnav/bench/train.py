@@ -77,7 +77,7 @@ def matmul_rate(bf16: bool = False, size: int = 1024, seconds: float = 1.0) -> f
 
 def _bench_config(preset: str, data: str, options: list[str]) -> Any:
     """The training config a bench trains: ``preset`` on ``data``, never ending, silent, then ``options``."""
-    from mtnav.train.presets import train_config
+    from mtnav.config.train_presets import train_config
 
     return train_config(preset, [f"data={data}", "total_steps=1000000000", "progress=false", *options])
 

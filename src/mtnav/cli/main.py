@@ -22,7 +22,7 @@ from collections.abc import Sequence
 
 from mtnav.errors import MtnavError
 from mtnav.fileio import is_disk_full
-from mtnav.options import unique_keys
+from mtnav.config.options import unique_keys
 
 # Modules that add commands; each has register(subparsers). Missing optional ones are skipped quietly.
 COMMAND_MODULES: tuple[str, ...] = (

@@ -59,7 +59,7 @@ def _train_and_evaluate(args: argparse.Namespace) -> int:
     from mtnav.evaluation.results import format_table
     from mtnav.evaluation.runner import evaluate
     from mtnav.train.cli import compile_note
-    from mtnav.train.presets import train_config
+    from mtnav.config.train_presets import train_config
     from mtnav.train.run import train
 
     overrides = [f"data={args.data}"] + ([f"total_steps={args.train_steps}"] if args.train_steps else [])

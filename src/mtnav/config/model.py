@@ -22,7 +22,7 @@ from mtnav.contracts import (
     EGOCENTRIC_FRAMES, PAPER_THINKINGS, ZS_SPLITS, Option, option_owner, thinking_options, thinking_spec,
 )
 from mtnav.errors import OptionError
-from mtnav.options import Tree, dataclass_tree, parse_items
+from mtnav.config.options import Tree, dataclass_tree, parse_items
 
 AGENTS: tuple[str, ...] = ("thinking", "random")
 RMA_MODES: tuple[str, ...] = ("off", "early", "all")

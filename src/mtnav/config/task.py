@@ -15,7 +15,7 @@ from typing import Any
 from mtnav.constants import MOVE_AHEAD
 from mtnav.contracts import DEFAULT_HISTORY_CAPACITY, OBSTACLE_CAPACITY, TOMG_CAPACITY, TOMG_THRESHOLD
 from mtnav.errors import OptionError
-from mtnav.options import Tree, apply_items, dataclass_tree
+from mtnav.config.options import Tree, apply_items, dataclass_tree
 
 # The most rows a memory may keep and steps an episode may take: an episode of the field runs 200 steps at most, so
 # these refuse a typo (1e12) by name rather than in an allocation.

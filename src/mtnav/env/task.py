@@ -27,7 +27,7 @@ from mtnav.env.episodes import EpisodeSpec, check_episode, sample_training_episo
 from mtnav.env.memory import AgentMemory
 from mtnav.env.metrics import NEVER, EpisodeRecord, episode_metrics
 from mtnav.env.zeroshot import ZeroShotView
-from mtnav.options import ENV_SEED_LIMIT, check_seed
+from mtnav.config.options import ENV_SEED_LIMIT, check_seed
 from mtnav.env.protocol import episode_record, outcome, seen_at_start
 from mtnav.env.scenes import SceneProvider, TaskScene
 from mtnav.env.spaces import action_space, observation_space

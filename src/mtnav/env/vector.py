@@ -41,7 +41,7 @@ from mtnav.env.embeddings import embedding_table
 from mtnav.env.episodes import EpisodeSpec, check_episode, sample_training_episode
 from mtnav.env.memory import AgentMemory
 from mtnav.env.zeroshot import ZeroShotView
-from mtnav.options import ENV_SEED_LIMIT, check_seed
+from mtnav.config.options import ENV_SEED_LIMIT, check_seed
 from mtnav.env.metrics import NEVER
 from mtnav.env.protocol import outcome, seen_at_start
 from mtnav.env.scenes import SceneProvider

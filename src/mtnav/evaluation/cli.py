@@ -8,7 +8,7 @@ from mtnav.errors import OptionError
 from mtnav.evaluation.results import format_table
 from mtnav.evaluation.runner import DEFAULT_NUM_ENVS, evaluate
 from mtnav.offline.episodes import EPISODE_SPLITS
-from mtnav.options import check_seed, unique_keys
+from mtnav.config.options import check_seed, unique_keys
 
 
 def register(sub: argparse._SubParsersAction) -> None:

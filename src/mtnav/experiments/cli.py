@@ -47,7 +47,7 @@ def run_show(args: argparse.Namespace) -> int:
     from pathlib import Path
 
     from mtnav.experiments.runner import train_config_for
-    from mtnav.train.config import show_config
+    from mtnav.config.train import show_config
     from mtnav.experiments.spec import load_budget, load_experiment
 
     exp, budget = load_experiment(args.name), load_budget(args.budget)

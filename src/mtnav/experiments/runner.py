@@ -59,11 +59,11 @@ def recorded_path(out: Path, job: Job) -> Path:
 
 def train_config_for(exp: Experiment, budget: Budget, seed: int, out: Path, threads: int = 0,
                      embeddings: str | None = None) -> Any:
-    """The :class:`~mtnav.train.config.TrainConfig` of ``exp`` at ``seed`` under ``budget``.
+    """The :class:`~mtnav.config.train.TrainConfig` of ``exp`` at ``seed`` under ``budget``.
 
     ``embeddings`` (a GloVe file or ``minilm``) is the class-embedding source of zero-shot experiments.
     """
-    from mtnav.train.presets import train_config
+    from mtnav.config.train_presets import train_config
 
     data = budget.datasets[exp.dataset].folder(out)
     items = [f"model={exp.model}", f"name={exp.name}", f"seed={seed}", f"data={data}", "progress=false",
@@ -84,7 +84,7 @@ LENGTH_OPTIONS = ("total_steps", "min_steps", "plateau_window", "plateau_delta")
 def length_config(budget: Budget, experiment: str) -> Any:
     """The training options of ``experiment``'s runs under ``budget`` (without its model or data): enough to know
     how long they train."""
-    from mtnav.train.presets import train_config
+    from mtnav.config.train_presets import train_config
 
     exp = load_experiment(experiment)
     return train_config(budget.train_preset, [*as_items(budget.train_options), *as_items(exp.train_overrides),
@@ -134,7 +134,7 @@ def _model_differences(saved: dict[str, Any], wanted: dict[str, Any]) -> list[st
 
 def check_run(folder: Path, exp: Experiment, cfg: Any, fingerprint: str) -> None:
     """Refuse a run folder that holds another experiment, class split or dataset than ``exp`` under ``cfg``."""
-    from mtnav.train.config import read_config
+    from mtnav.config.train import read_config
 
     saved = read_config(folder / "config.yaml")
     diffs = _model_differences(saved.model_config().to_dict(), cfg.model_config().to_dict())

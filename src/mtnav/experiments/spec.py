@@ -19,7 +19,7 @@ from typing import Any
 
 from mtnav.errors import MtnavError
 from mtnav.config.model import ConfigError
-from mtnav.models.presets import preset_config
+from mtnav.config.model_presets import preset_config
 
 
 class ExperimentError(MtnavError, ValueError):

@@ -6,6 +6,6 @@ cheaply; the networks live in their modules: ``mtnav.models.policy`` (``Thinking
 """
 
 from mtnav.config.model import ConfigError, ModelConfig, parse_overrides
-from mtnav.models.presets import preset_config, preset_names
+from mtnav.config.model_presets import preset_config, preset_names
 
 __all__ = ["ConfigError", "ModelConfig", "parse_overrides", "preset_config", "preset_names"]

@@ -2,7 +2,7 @@
 
 Random (the paper's Tables 4 and 10) draws each of the six actions, Done included, with equal probability.
 Its logits are all zero (a uniform softmax), its value is 0 and it has no recurrent state to speak of. The
-other baselines are thinking models (presets ``baseline`` and ``doa`` in :mod:`mtnav.models.presets`).
+other baselines are thinking models (presets ``baseline`` and ``doa`` in :mod:`mtnav.config.model_presets`).
 """
 
 from __future__ import annotations

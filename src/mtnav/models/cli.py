@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import argparse
 
-from mtnav.models.presets import preset_names  # torch-free
+from mtnav.config.model_presets import preset_names  # torch-free
 
 
 def register(sub: argparse._SubParsersAction) -> None:

@@ -20,7 +20,7 @@ from mtnav.config.model import ModelConfig
 from mtnav.models.embeddings import class_embeddings_of
 from mtnav.models.observation import dummy_observation
 from mtnav.models.policy import ThinkingPolicy, build_policy
-from mtnav.models.presets import preset_config
+from mtnav.config.model_presets import preset_config
 from mtnav.thinking import get_thinking
 
 

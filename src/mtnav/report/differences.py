@@ -33,13 +33,13 @@ def default_of(option: str) -> Any:
     ``memory`` (the training task) or ``build`` (``mtnav data build``)."""
     scope, _, name = option.partition(".")
     if scope == "model":
-        from mtnav.models.presets import preset_config
+        from mtnav.config.model_presets import preset_config
 
         return getattr(preset_config("mt"), name)
     if scope in ("paper", "quick", "train"):
-        from mtnav.options import flat
-        from mtnav.train.config import TrainConfig, run_tree
-        from mtnav.train.presets import train_config
+        from mtnav.config.options import flat
+        from mtnav.config.train import TrainConfig, run_tree
+        from mtnav.config.train_presets import train_config
 
         cfg = TrainConfig(total_steps=1) if scope == "train" else train_config(scope)
         found = [v for path, v in flat(run_tree(cfg)[0]).items() if path.rpartition(".")[2] == name]

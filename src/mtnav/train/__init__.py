@@ -8,7 +8,7 @@ Public API::
     mtnav.train.envs.reward_config(model_cfg)    # the env reward a model is trained with
 """
 
-from mtnav.train.config import TrainConfig, TrainConfigError
-from mtnav.train.presets import TRAIN_PRESETS, train_config
+from mtnav.config.train import TrainConfig, TrainConfigError
+from mtnav.config.train_presets import TRAIN_PRESETS, train_config
 
 __all__ = ["TRAIN_PRESETS", "TrainConfig", "TrainConfigError", "train_config"]

@@ -32,7 +32,7 @@ from mtnav.env.task import ObjectNavEnv
 from mtnav.models.policy import build_policy
 from mtnav.train.bookkeeping import RunBook
 from mtnav.train.common import TrainingError
-from mtnav.train.config import TrainConfig
+from mtnav.config.train import TrainConfig
 from mtnav.models.zeroshot import zero_shot_view
 from mtnav.train.envs import (
     SeenGoalsProvider, class_embeddings, close_rma_window, observation_tensors, open_dataset, rma_window, train_task,

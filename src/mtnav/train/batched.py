@@ -32,7 +32,7 @@ from mtnav.models.policy import build_policy
 from mtnav.speed.path import CompileClock, SpeedPath, compile_clock, set_threads, wants_cells
 from mtnav.train.bookkeeping import RunBook
 from mtnav.train.common import TrainingError, pick_device
-from mtnav.train.config import TrainConfig
+from mtnav.config.train import TrainConfig
 from mtnav.train.envs import (
     RmaWindow, close_rma_window, make_train_env, observation_tensors, open_dataset, rma_window, train_scenes,
 )

@@ -24,9 +24,9 @@ from torch import nn
 from mtnav.errors import CheckpointError, DiskFullError, MtnavError
 from mtnav.fileio import disk_full_error
 from mtnav.train.common import EpisodeStats, RunLogger, Validator, better, write_summary
-from mtnav.train.config import TrainConfig
+from mtnav.config.train import TrainConfig
 from mtnav.train.state import load_latest_train_state, save_best, save_train_state
-from mtnav.train.stopping import stop_reason
+from mtnav.config.stopping import stop_reason
 
 Extra = Callable[[], dict[str, Any]]  # the checkpoint's "extra" payload, made when a checkpoint is written
 F = TypeVar("F", bound=Callable[..., Any])

@@ -6,7 +6,7 @@ import argparse
 import json
 import os
 
-from mtnav.train.presets import train_preset_names  # torch-free
+from mtnav.config.train_presets import train_preset_names  # torch-free
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -41,8 +41,8 @@ def register(sub: argparse._SubParsersAction) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    from mtnav.train.config import TrainConfigError, item_fields
-    from mtnav.train.presets import train_config
+    from mtnav.config.train import TrainConfigError, item_fields
+    from mtnav.config.train_presets import train_config
     from mtnav.train.launch import launch_ranks, tie_rank_to_launcher
     from mtnav.train.run import train
 
@@ -71,11 +71,11 @@ def run(args: argparse.Namespace) -> int:
 def run_show(args: argparse.Namespace) -> int:
     from pathlib import Path
 
-    from mtnav.train.config import read_config, show_config, with_items
-    from mtnav.train.presets import train_config
+    from mtnav.config.train import read_config, show_config, with_items
+    from mtnav.config.train_presets import train_config
 
     from mtnav.errors import MissingFileError
-    from mtnav.train.presets import is_preset
+    from mtnav.config.train_presets import is_preset
 
     folder = Path(args.preset)
     if (folder / "config.yaml").is_file():

@@ -27,7 +27,7 @@ from mtnav.errors import DataError, MissingFileError, MtnavError
 from mtnav.env.scenes import SceneProvider
 from mtnav.env.vector import VectorObjectNavEnv
 from mtnav.fileio import append_text, atomic_write_text, naming_full_disk
-from mtnav.train.config import TrainConfig, TrainConfigError
+from mtnav.config.train import TrainConfig, TrainConfigError
 
 TRAIN_METRICS = ("success", "spl", "reward", "ep_length")
 WINDOW = 200  # episodes the train-metrics average over

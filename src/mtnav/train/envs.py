@@ -27,7 +27,7 @@ import torch
 from mtnav.constants import CLASS_INDEX, NUM_CLASSES
 from mtnav.contracts import REWARD_TERMS, reward_term, seen_goals
 from mtnav.config.task import TaskConfig
-from mtnav.train.config import TrainConfig
+from mtnav.config.train import TrainConfig
 from mtnav.config.task import PAPER_META_ABILITY_EPISODES, PAPER_TRAINING_EPISODES, RewardConfig
 from mtnav.env.scenes import SceneProvider, TaskScene
 from mtnav.env.vector import VectorObjectNavEnv

@@ -18,9 +18,9 @@ import torch.distributed as dist
 
 from mtnav.errors import AlreadyExistsError, MissingFileError, NotAFolderError
 from mtnav.fileio import run_lock
-from mtnav.options import flat
+from mtnav.config.options import flat
 from mtnav.train.common import latest_run_dir, new_run_dir
-from mtnav.train.config import (
+from mtnav.config.train import (
     TrainConfig, TrainConfigError, check_rollout_memory, read_config, run_tree, write_config,
 )
 

@@ -1,5 +1,5 @@
 # Every row the paper reports, trained until it has learned (issue #23): the `small` model and the quick preset's
-# schedule, with the plateau rule (mtnav.train.stopping) instead of a guessed length. Each run validates every 250k
+# schedule, with the plateau rule (mtnav.config.stopping) instead of a guessed length. Each run validates every 250k
 # environment steps on the first 50 val episodes of each room type (200) and stops once its best val SR has risen
 # by less than 2 points over the last 1M steps, not before 3M and at most 4M steps. The minimum was 1.5M in the
 # first two sittings; a 4M-step IT+ST without the rule (docs/results/plateau) sat on the turning-in-place plateau

@@ -1,7 +1,7 @@
 # Every row the paper reports at the release's budget (issues #32 and #33): 30M environment steps a run, which is
 # more than the release's own Baseline saw (29.2M frames; its MT 18.4M). The budget study (docs/results/budget/)
 # found the peers still rising at 10-30M steps where the plateau report had stopped them at 3-4M, so every run
-# trains to the fixed budget: no flatness test (the study's rule, mtnav.train.stopping.BUDGET_RULE, would stop the
+# trains to the fixed budget: no flatness test (the study's rule, mtnav.config.stopping.BUDGET_RULE, would stop the
 # Baseline near 22M and save little elsewhere). The `small` model on the quick preset's schedule; every run
 # validates on all 1,000 val episodes (250 of each room type) every 1M steps, 5 standard errors of a 1,000-episode
 # SR apart at most. R_MA is paid over the paper's share (1/15) of the 30M. Every row trains the same seeds, so its

@@ -9,8 +9,8 @@ from collections.abc import Iterable
 from typing import Any
 
 from mtnav.config.model import ConfigError
-from mtnav.models.presets import preset_config
-from mtnav.train.config import TrainConfig, TrainConfigError, with_items
+from mtnav.config.model_presets import preset_config
+from mtnav.config.train import TrainConfig, TrainConfigError, with_items
 
 
 # The update schedule both presets share (docs/results/protocol/, 2 seeds): the batched trainer learns with it about

@@ -9,7 +9,7 @@ rebuilds exactly that run.
 
 ``key=value`` items (:func:`with_items`) name a leaf by its path (``task.rewards.success=10``) or by its name alone
 where that is unique (``lr=3e-4``, ``collisions=any``, ``lstm_hidden=64``); OmegaConf types them
-(:mod:`mtnav.options`) and the dataclasses check their rules, so an unknown key or a bad value is a
+(:mod:`mtnav.config.options`) and the dataclasses check their rules, so an unknown key or a bad value is a
 :class:`TrainConfigError` naming it.
 """
 
@@ -28,9 +28,9 @@ from mtnav.config.model import ConfigError, ModelConfig, flat_options, model_tre
 from mtnav.config.task import LEGACY_OBSTACLE_REPEATS, PROGRAM_SET, RewardConfig, TaskConfig, task_tree
 from mtnav.config.task import with_items as task_with_items
 from mtnav.errors import MissingFileError, OptionError
-from mtnav.models.presets import preset_config
-from mtnav.options import Tree, check_seed, flat, parse_items
-from mtnav.train.stopping import PlateauRule
+from mtnav.config.model_presets import preset_config
+from mtnav.config.options import Tree, check_seed, flat, parse_items
+from mtnav.config.stopping import PlateauRule
 
 TRAINERS: tuple[str, ...] = ("a2c", "ppo", "a3c")
 DEVICES: tuple[str, ...] = ("auto", "cpu", "cuda")
@@ -83,14 +83,14 @@ class TrainConfig:
     """Everything a training run needs besides the model. Defaults are the family's A3C settings (peers.md §3)."""
 
     name: str = ""  # run name: runs/<name>/<time>; default: the training preset's name
-    model: str = "small"  # model preset (mtnav.models.presets)
+    model: str = "small"  # model preset (mtnav.config.model_presets)
     model_overrides: dict[str, Any] = field(default_factory=dict)
     trainer: str = "a2c"  # a2c | ppo (batched, synchronous) | a3c (Hogwild worker processes)
     # data and the run's length
     data: str = DEFAULT_DATA
     total_steps: int = 0  # environment steps; 0 = no cap (then total_episodes must cap)
     total_episodes: int = 0  # training episodes; 0 = no cap
-    # the plateau rule (mtnav.train.stopping): stop once best val SR rose < plateau_delta over plateau_window steps
+    # the plateau rule (mtnav.config.stopping): stop once best val SR rose < plateau_delta over plateau_window steps
     plateau_window: int = 0  # environment steps; 0 = off (the run trains to its cap, total_steps)
     plateau_delta: float = 2.0  # SR points
     min_steps: int = 0  # never stop by the rule before this
