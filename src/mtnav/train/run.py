@@ -132,7 +132,7 @@ def _init_distributed(cfg: TrainConfig) -> bool:
 def _resolve_on_rank0(cfg: TrainConfig, run_dir: str | Path | None, resume: bool,
                       changed: dict[str, Any] | None, stack: contextlib.ExitStack) -> tuple[TrainConfig, Path]:
     """Rank 0 decides the config and folder, takes the folder's one-writer lock (held in ``stack``) and writes
-    config.yaml; the other ranks receive them."""
+    config.yaml; the other ranks receive them (a single process keeps its config object: no dict round trip)."""
     rank0 = not dist.is_initialized() or dist.get_rank() == 0
     box: list[Any] = [None, None, None]
     if rank0:
@@ -152,6 +152,8 @@ def _resolve_on_rank0(cfg: TrainConfig, run_dir: str | Path | None, resume: bool
         dist.broadcast_object_list(box, src=0)
     if box[2] is not None:
         raise box[2]
+    if rank0:  # the object itself; only the other ranks rebuild it from what rank 0 sent
+        return cfg, Path(box[1])
     return TrainConfig.from_dict(box[0]), Path(box[1])
 
 
