@@ -1,6 +1,6 @@
 """The release's-budget study's curves (issue #32): every row's validation to 30M env steps, as figures and tables.
 
-    python benchmarks/budget_curves.py REPORT OUT      (e.g. /work/budget docs/results/budget)
+    python benchmarks/budget_curves.py REPORT OUT      (e.g. BUDGET_DIR docs/results/budget)
 
 Reads each run of ``mtnav report budget --out REPORT`` (``REPORT/runs/<row>/seed0/metrics/{val,train}.jsonl``:
 validations on all 1,000 val episodes every 1M steps) and writes OUT/curves.json (every validation: step, training
