@@ -171,3 +171,17 @@ def test_vector_env_on_compact_data_observes_what_the_single_env_does(test_datas
                 single = env.step(a)[0]
             for k, v in single.items():
                 np.testing.assert_array_equal(frames[t][k][i], v, err_msg=f"{k} env {i} step {t}")
+
+
+def test_bank_names_the_scene_whose_view_code_is_outside_the_vocabulary(test_dataset):
+    from mtnav.env.bank import SceneBank
+    from mtnav.env.scenes import SceneProvider
+    from mtnav.offline.reader import OfflineDataset
+    from mtnav.perception.vocabulary import N_CODES
+
+    provider = SceneProvider(OfflineDataset(test_dataset))
+    bank = SceneBank(provider, provider.names)
+    bank._all_codes = bank._all_codes.astype(np.int64)  # a copy: the stores' own codes stay as they are
+    bank._all_codes[int(bank.offsets[2]) + 1, 5] = N_CODES
+    with pytest.raises(ValueError, match=f"scene {bank.names[2]}: view code {N_CODES} outside the vocabulary"):
+        bank.cell_table

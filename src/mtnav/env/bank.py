@@ -48,10 +48,9 @@ class SceneBank:
         stores = [getattr(s.data, "features", None) for s in self.scenes]
         self._tables = shared_tables(stores)
         if self._tables is not None:
-            self._codes = [st.view_codes for st in stores]
             self._salt = np.array([st.salt for st in stores], np.int64)
             # a batch's object matrices and view codes in one gather each, with no loop over its scenes
-            self._all_codes = np.concatenate(self._codes)
+            self._all_codes = np.concatenate([st.view_codes for st in stores])
             self._object_rows, self._object_index = ObjectTable.pool([st.object_table for st in stores])
         self._cell_table: np.ndarray | None = None
         self._cell_of_row: np.ndarray | None = None
@@ -67,9 +66,9 @@ class SceneBank:
         if self._tables is None:
             raise ValueError("maps as cells need compact scenes that share one table set (the mtnav default store); "
                              "these scenes' maps are stored dense")
-        used = np.unique(np.concatenate([c.reshape(-1) for c in self._codes]).astype(np.intp))
+        used = np.unique(self._all_codes.reshape(-1).astype(np.intp))
         if len(used) and used[-1] >= N_CODES:
-            bad = next(n for n, c in zip(self.names, self._codes) if c.max() >= N_CODES)
+            bad = self.names[int(self.scene_of[np.argmax(self._all_codes.max(axis=1) >= N_CODES)])]
             raise ValueError(f"scene {bad}: view code {int(used[-1])} outside the vocabulary (< {N_CODES})")
         rows = (used[:, None] * N_IMAGE_VARIANTS + np.arange(N_IMAGE_VARIANTS)).reshape(-1)
         variants = self._tables.variant_table
