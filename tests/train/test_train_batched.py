@@ -239,8 +239,8 @@ def test_a_window_left_to_the_run_closes_at_its_share_of_the_steps(test_dataset,
     assert t.rma.open and t.rma.close_step == 100
     assert t.env.config.rewards.meta_ability_episodes is None  # open: every episode earns R_MA until it closes
     closed_at = []
-    close = BatchedTrainer._close_rma
-    monkeypatch.setattr(BatchedTrainer, "_close_rma",
+    close = BatchedTrainer.close_rma
+    monkeypatch.setattr(BatchedTrainer, "close_rma",
                         lambda self, w: (closed_at.append((self.steps, self.started, w.episodes)), close(self, w)))
     summary = t.train()
     assert closed_at[0][0] == 160  # the first update past step 100 (8 envs x 10 steps an update)

@@ -52,7 +52,7 @@ def bench_model(preset: str = "paper", overrides: Iterable[str] = (), *, quick: 
     rounds, repeats, warmup = (2, 10, 5) if quick else (8, 40, 20)
 
     def timed(batch: int, fill: float) -> list[float]:
-        obs = dummy_observation(batch, fill=fill, target_embeddings=embeddings)
+        obs = dummy_observation(batch, fill=fill, target_embeddings=embeddings, sensors=cfg.sensors())
         hidden = model.initial_state(batch)
         masks = torch.ones(batch)
         with torch.inference_mode():

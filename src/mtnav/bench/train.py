@@ -52,7 +52,7 @@ def step_flops(model_cfg: Any, batch: int = 64) -> tuple[float, float]:
     from mtnav.models.policy import build_policy
 
     model = build_policy(model_cfg).train()
-    obs, hidden = dummy_observation(batch), model.initial_state(batch)
+    obs, hidden = dummy_observation(batch, sensors=model_cfg.sensors()), model.initial_state(batch)
     with FlopCounterMode(display=False) as forward:
         model(obs, hidden, torch.ones(batch))
     with FlopCounterMode(display=False) as both:

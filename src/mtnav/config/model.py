@@ -176,6 +176,12 @@ class ModelConfig:
         """Whether the Done logit is scaled by the target's detection confidence (reads ``objects``)."""
         return self.done_gate != "off" and self.done_logit_scale > 0
 
+    def sensors(self) -> tuple[str, ...]:
+        """The added sensors (:mod:`mtnav.contracts.sensors`) its thinkings read: what its envs must give."""
+        if self.agent == "random":
+            return ()
+        return tuple(dict.fromkeys(s for n in self.thinkings for s in thinking_spec(n).sensors))
+
     def metrics(self) -> tuple[str, ...]:
         """The meta-ability metrics of this model's thinkings."""
         if self.agent == "random":

@@ -15,6 +15,7 @@ from dataclasses import dataclass, field
 from typing import Any
 
 from mtnav.contracts.plugins import REWARD_TERMS, load_plugins, reward_term
+from mtnav.contracts.sensors import added_sensors
 
 EGOCENTRIC_FRAMES: tuple[str, ...] = ("heading", "translation")  # how a memory is re-centred (thinking/geometry)
 TAMSA_NORMS: tuple[str, ...] = ("softmax", "none")
@@ -76,6 +77,7 @@ class ThinkingSpec:
     summary: str = ""  # one line for `mtnav model summary`
     options: tuple[Option, ...] = ()
     check: OptionCheck | None = None
+    sensors: tuple[str, ...] = ()  # added sensors (mtnav.contracts.sensors) the env must give for it
 
 
 _SPECS: dict[str, ThinkingSpec] = {}
@@ -92,6 +94,10 @@ def register_spec(spec: ThinkingSpec) -> ThinkingSpec:
         except ValueError:
             raise ValueError(f"thinking {spec.name!r}: reward_term {spec.reward_term!r} is not one of {REWARD_TERMS} "
                              "nor a registered plug-in term (mtnav.contracts.plugins.register_reward_term)") from None
+    try:
+        added_sensors(spec.sensors)
+    except ValueError as e:
+        raise ValueError(f"thinking {spec.name!r}: {e}") from None
     known = _SPECS.get(spec.name)
     if known is not None:
         if known != spec:

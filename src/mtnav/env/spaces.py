@@ -9,7 +9,7 @@ import numpy as np
 from gymnasium import spaces
 
 from mtnav.constants import HORIZONS, NUM_ACTIONS, NUM_CLASSES, ROTATIONS
-from mtnav.contracts import CELL_WIDTH, GRID, OBJECTS_SHAPE, POSE_WIDTH, RESNET_SHAPE, TOMG_WIDTH
+from mtnav.contracts import CELL_WIDTH, GRID, OBJECTS_SHAPE, POSE_WIDTH, RESNET_SHAPE, TOMG_WIDTH, Sensor, added_sensors
 from mtnav.config.task import MemoryConfig
 
 _BIG = float(np.finfo(np.float32).max)  # features and positions are unbounded; finite bounds keep checkers quiet
@@ -28,11 +28,22 @@ def _pose_box(rows: int | None, leading: int = 0) -> spaces.Box:
     return spaces.Box(low=low, high=high, dtype=np.float32)
 
 
+def sensor_box(sensor: Sensor) -> spaces.Box:
+    """An added sensor's space: its shape and dtype, its bounds (made finite as the env's own boxes are)."""
+    low, high = max(sensor.low, -_BIG), min(sensor.high, _BIG)
+    if sensor.dtype == "int64":
+        info = np.iinfo(np.int64)
+        low, high = max(sensor.low, info.min), min(sensor.high, info.max)
+        return spaces.Box(low=int(low), high=int(high), shape=tuple(sensor.shape), dtype=np.int64)
+    return spaces.Box(low=low, high=high, shape=tuple(sensor.shape), dtype=np.float32)
+
+
 def observation_space(memory: MemoryConfig, embedding_dim: int | None = None,
-                      cell_rows: int | None = None) -> spaces.Dict:
+                      cell_rows: int | None = None, sensors: tuple[str, ...] = ()) -> spaces.Dict:
     """One environment's observation space; ``embedding_dim`` adds ``target_embedding`` (MT-ZS); ``cell_rows``
     gives the map as ``image_cells``, its 49 cells' rows of a table of that many rows (the vector env's
-    ``cells=True``), instead of ``image``."""
+    ``cells=True``), instead of ``image``; ``sensors`` adds the boxes of those added sensors
+    (:mod:`mtnav.contracts.sensors`)."""
     image = (spaces.Box(0, cell_rows - 1, shape=(GRID * GRID,), dtype=np.int64) if cell_rows is not None
              else _box(RESNET_SHAPE))
     items: dict[str, spaces.Space] = {
@@ -50,6 +61,7 @@ def observation_space(memory: MemoryConfig, embedding_dim: int | None = None,
     }
     if embedding_dim is not None:
         items["target_embedding"] = _box((int(embedding_dim),))
+    items.update({s.name: sensor_box(s) for s in added_sensors(sensors)})
     return spaces.Dict(items)
 
 

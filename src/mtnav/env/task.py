@@ -30,6 +30,7 @@ from mtnav.env.zeroshot import ZeroShotView
 from mtnav.config.options import ENV_SEED_LIMIT, check_seed
 from mtnav.env.protocol import episode_record, outcome, seen_at_start
 from mtnav.env.scenes import SceneProvider, TaskScene
+from mtnav.env.sensors import AddedSensors
 from mtnav.env.spaces import action_space, observation_space
 from mtnav.env.transition import transition
 
@@ -51,6 +52,22 @@ def check_action(action: Any) -> int:
     return a
 
 
+def check_actions(actions: Any, active: np.ndarray) -> np.ndarray:
+    """A vector env's actions as int64, one per env; an inactive env's action is ignored (0)."""
+    a = np.asarray(actions)
+    n = len(active)
+    if a.shape != (n,):
+        raise ValueError(f"actions must have shape ({n},), got {a.shape}")
+    if not np.issubdtype(a.dtype, np.integer):
+        raise ValueError(f"actions must be integers in 0..{NUM_ACTIONS - 1}, got dtype {a.dtype}")
+    a = a.astype(np.int64)
+    bad = active & ((a < 0) | (a >= NUM_ACTIONS))
+    if bad.any():
+        i = int(np.flatnonzero(bad)[0])
+        raise ValueError(f"action of env {i} must be in 0..{NUM_ACTIONS - 1} (MoveAhead..Done), got {a[i]}")
+    return np.where(active, a, 0)
+
+
 class ObjectNavEnv(gym.Env):
     """One agent navigating to an object class in offline scenes.
 
@@ -63,7 +80,8 @@ class ObjectNavEnv(gym.Env):
     metadata = {"render_modes": []}
 
     def __init__(self, scenes: Any, *, config: TaskConfig | None = None, train_scenes: Sequence[str] | None = None,
-                 episodes: Sequence[EpisodeSpec] | None = None, embeddings: Any = None) -> None:
+                 episodes: Sequence[EpisodeSpec] | None = None, embeddings: Any = None,
+                 sensors: Sequence[str] = ()) -> None:
         super().__init__()
         self.config = config or TaskConfig()
         self.scenes = scenes if isinstance(scenes, SceneProvider) else SceneProvider(scenes)
@@ -75,7 +93,8 @@ class ObjectNavEnv(gym.Env):
         self._embeddings = embedding_table(embeddings) if embeddings is not None else None
         self.zero_shot: ZeroShotView | None = None  # set_zero_shot(): a zero-shot model's view of its target
         dim = None if self._embeddings is None else self._embeddings.shape[1]
-        self.observation_space = observation_space(self.config.resolved_memory, dim)
+        self.added = AddedSensors(sensors, 1)
+        self.observation_space = observation_space(self.config.resolved_memory, dim, sensors=self.added.names)
         self.action_space = action_space()
         self.memory = AgentMemory(1, self.config.resolved_memory)
         self.training_episodes = 0  # training episodes started: the clock of the R_MA schedule
@@ -154,6 +173,8 @@ class ObjectNavEnv(gym.Env):
         obs, box, conf, pose = self._observe(spec.start, True)
         self.memory.reset_one(0, pose, box, conf)
         obs.update(self.memory.arrays(0))
+        self.added.begin([0])
+        obs.update(self._sensed(True, pose, 0))
         if seen_at_start(self.config, float(self._truth), bool(self._vis_col[spec.start])):
             self._first_seen = 0
         self._t0 = time.perf_counter()
@@ -176,6 +197,8 @@ class ObjectNavEnv(gym.Env):
         self._visited.add(ns)
         self.memory.observe_one(0, pose, box, conf, out.bump)
         obs.update(self.memory.arrays(0))
+        self.added.acted(slice(None), a)
+        obs.update(self._sensed(not collided, pose, t))
         if not located and out.seen:
             self._first_seen = t
         reward = float(out.reward)
@@ -218,6 +241,13 @@ class ObjectNavEnv(gym.Env):
             conf, box = self.zero_shot.apply(objects[None], np.array([self._target]))
             return obs, box[0], conf[0], pose
         return obs, row[BOX_COLUMNS], row[CONFIDENCE_COLUMN], pose  # conf stays float32, as batched
+
+    def _sensed(self, moved: bool, pose: np.ndarray, steps: int) -> dict[str, np.ndarray]:
+        """The added sensors' values (:mod:`mtnav.contracts.sensors`), computed as the vector env's batch of one."""
+        if not self.added:
+            return {}
+        values = self.added.observe(slice(None), np.array([moved]), pose[None], np.array([steps]))
+        return {k: v[0, ...] for k, v in values.items()}  # a 0-d array, not a scalar, for a () shape
 
     def _info(self, collided: bool, success: bool) -> dict[str, Any]:
         """Privileged facts for metrics and logging only; none of it is in the observation."""

@@ -9,8 +9,8 @@ Autoreset is Gymnasium's ``SAME_STEP`` mode: an environment whose episode ends i
 ``step``; the observation returned is the new episode's first, the last one is in ``info["final_obs"]``, and
 the episode's figures are in ``info["episode_metrics"]`` (arrays: ``r``, ``l``, ``t`` as Gymnasium's
 ``RecordEpisodeStatistics`` names them, plus the metrics; NaN where no episode ended or a metric is undefined) with
-the mask ``info["_episode_metrics"]``, and each ended episode's full metric dict in ``info["episode_records"]``.
-The key ``"episode"`` is left to Gymnasium's own ``RecordEpisodeStatistics``, which can wrap this env.
+the mask ``info["_episode_metrics"]``, and each ended episode's full metric dict in ``info["episode_records"]``
+(``"episode"`` is left to Gymnasium's ``RecordEpisodeStatistics``). ``sensors``: added sensors to give.
 
 In eval mode with an episode list, resets take the list's episodes in order; an environment left without one
 becomes inactive (``info["active"]`` False, zero observation and reward, its actions ignored).
@@ -33,7 +33,7 @@ from gymnasium.utils import seeding
 from gymnasium.vector import AutoresetMode, VectorEnv
 from gymnasium.vector.utils import batch_space
 
-from mtnav.constants import DONE, NUM_ACTIONS
+from mtnav.constants import DONE
 from mtnav.contracts import BOX_COLUMNS, CONFIDENCE_COLUMN, OBJECTS_SHAPE, RESNET_SHAPE, TARGET_INDICATOR_COLUMN
 from mtnav.env.bank import SceneBank, empty_maps_like
 from mtnav.config.task import TaskConfig
@@ -45,9 +45,10 @@ from mtnav.config.options import ENV_SEED_LIMIT, check_seed
 from mtnav.env.metrics import NEVER
 from mtnav.env.protocol import outcome, seen_at_start
 from mtnav.env.scenes import SceneProvider
+from mtnav.env.sensors import AddedSensors
 from mtnav.env.spaces import action_space, observation_space
 from mtnav.env.transition import transition
-from mtnav.env.task import optimal_moves
+from mtnav.env.task import check_actions, optimal_moves
 from mtnav.env.vector_book import EpisodeBook
 from mtnav.perception.features import N_CELLS
 
@@ -59,7 +60,7 @@ class VectorObjectNavEnv(EpisodeBook, VectorEnv):
 
     def __init__(self, scenes: Any, num_envs: int, *, config: TaskConfig | None = None,
                  train_scenes: Sequence[str] | None = None, episodes: Sequence[EpisodeSpec] | None = None,
-                 embeddings: Any = None, cells: bool | None = False) -> None:
+                 embeddings: Any = None, cells: bool | None = False, sensors: Sequence[str] = ()) -> None:
         if int(num_envs) < 1:
             raise ValueError(f"num_envs must be >= 1, got {num_envs}")
         self.num_envs = n = int(num_envs)
@@ -80,8 +81,9 @@ class VectorObjectNavEnv(EpisodeBook, VectorEnv):
         self.zero_shot: ZeroShotView | None = None  # set_zero_shot(): a zero-shot model's view of its target
         dim = None if self._embeddings is None else self._embeddings.shape[1]
         self._embedding_dim = dim
-        self._started = False
+        self._started = False  # reset() fixes the observation's form and keys
         self.cells = self._checked_cells(self.bank.gives_cells if cells is None else cells)  # None: where possible
+        self.added = AddedSensors(sensors, n)
         self._make_observation_spaces()
         self.single_action_space = action_space()
         self.action_space = batch_space(self.single_action_space, n)
@@ -109,7 +111,6 @@ class VectorObjectNavEnv(EpisodeBook, VectorEnv):
         self._collided = np.zeros((n, length), bool)
         self._states = np.zeros((n, length + 1), np.int64)  # local states
         self._specs: list[EpisodeSpec | None] = [None] * n
-        self._started = False
         self._tick = 0.0
 
     @property
@@ -128,6 +129,16 @@ class VectorObjectNavEnv(EpisodeBook, VectorEnv):
         self.cells = self._checked_cells(cells)
         self._make_observation_spaces()
 
+    def give_sensors(self, names: Sequence[str]) -> None:
+        """Add the added sensors ``names`` (:mod:`mtnav.contracts.sensors`) to the observation (before the first
+        reset only), as a model that reads them needs."""
+        if tuple(names) == self.added.names:
+            return
+        if self._started:
+            raise RuntimeError("give_sensors() after reset(): the observation's keys are fixed once episodes run")
+        self.added = AddedSensors(names, self.num_envs)
+        self._make_observation_spaces()
+
     def _checked_cells(self, cells: bool) -> bool:
         if cells and not self.bank.gives_cells:
             raise ValueError("cells=True needs compact scenes that share one table set (the mtnav default store); "
@@ -137,7 +148,7 @@ class VectorObjectNavEnv(EpisodeBook, VectorEnv):
     def _make_observation_spaces(self) -> None:
         rows = len(self.bank.cell_table) if self.cells else None
         self.single_observation_space = observation_space(self.config.resolved_memory, self._embedding_dim,
-                                                          cell_rows=rows)
+                                                          cell_rows=rows, sensors=self.added.names)
         self.observation_space = batch_space(self.single_observation_space, self.num_envs)
 
     def current_image(self, cells: bool) -> np.ndarray:
@@ -196,13 +207,13 @@ class VectorObjectNavEnv(EpisodeBook, VectorEnv):
                 self.training_episodes += 1
             else:
                 self.meta[i] = False
-            self._uid[i] = self._next_uid
-            self._next_uid += 1
+            self._uid[i], self._next_uid = self._next_uid, self._next_uid + 1
             self._visited[i, spec.start] = self._uid[i]
             self._states[i, 0] = spec.start
             self.active[i] = True
             live.append(i)
         rows = np.array(live, np.int64)
+        self.added.begin(rows)
         self.t[rows] = 0
         self.first_seen[rows] = NEVER
         self.reward_sum[rows] = 0.0
@@ -238,7 +249,7 @@ class VectorObjectNavEnv(EpisodeBook, VectorEnv):
             raise RuntimeError("step() before reset()")
         if not self.active.any():
             raise RuntimeError("all evaluation episodes have finished: call reset() to run the list again")
-        a = self._check_actions(actions)
+        a = check_actions(actions, self.active)
         act = self.active.copy()
         s = self.state
         ns, failed, done_ok = transition(self.bank.succ, self.bank.class_visible, s, a, self.target)
@@ -254,6 +265,7 @@ class VectorObjectNavEnv(EpisodeBook, VectorEnv):
         self._actions[rows[act], col[act]] = a[act]
         self._collided[rows[act], col[act]] = collided[act]
         self.t[act] += 1
+        self.added.acted(act, a[act])
         self._states[rows[act], self.t[act]] = local[act]
         self.state = ns
 
@@ -312,19 +324,6 @@ class VectorObjectNavEnv(EpisodeBook, VectorEnv):
         conf, box = self.zero_shot.apply(objects, target)
         return conf, box, truth
 
-    def _check_actions(self, actions: Any) -> np.ndarray:
-        a = np.asarray(actions)
-        if a.shape != (self.num_envs,):
-            raise ValueError(f"actions must have shape ({self.num_envs},), got {a.shape}")
-        if not np.issubdtype(a.dtype, np.integer):
-            raise ValueError(f"actions must be integers in 0..{NUM_ACTIONS - 1}, got dtype {a.dtype}")
-        a = a.astype(np.int64)
-        bad = self.active & ((a < 0) | (a >= NUM_ACTIONS))
-        if bad.any():
-            i = int(np.flatnonzero(bad)[0])
-            raise ValueError(f"action of env {i} must be in 0..{NUM_ACTIONS - 1} (MoveAhead..Done), got {a[i]}")
-        return np.where(self.active, a, 0)
-
     def _expand(self, states: np.ndarray, live: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Image (or its cells) and object observations (target column still 0) of ``states``; blank where not
         ``live``."""
@@ -372,6 +371,7 @@ class VectorObjectNavEnv(EpisodeBook, VectorEnv):
         obs.update(self.memory.arrays(rows))
         if self._embeddings is not None:
             obs["target_embedding"] = self._embeddings[tgt]
+        obs.update(self.added.observe(rows, last_ok, obs["pose"], self.t[rows]))
         return obs
 
     def _blank_inactive(self, obs: dict[str, np.ndarray]) -> dict[str, np.ndarray]:

@@ -239,6 +239,14 @@ def use_cells(env: VectorObjectNavEnv, agent: Any) -> bool:
     return True
 
 
+def use_sensors(env: VectorObjectNavEnv, agent: Any) -> None:
+    """Give a model the added sensors its thinkings read (:mod:`mtnav.contracts.sensors`)."""
+    cfg = getattr(getattr(agent, "model", None), "cfg", None)
+    sensors = getattr(cfg, "sensors", None)
+    if callable(sensors):
+        env.give_sensors(sensors())
+
+
 def select_episodes(specs: list[EpisodeSpec], episode_ids: list[str], split: str) -> list[EpisodeSpec]:
     """The specs named by ``episode_ids`` (as the runner names them, ``room/index``), in the order given."""
     by_id = {s.episode_id: s for s in specs}
@@ -324,6 +332,7 @@ def evaluate(data: str | Path, agent: str = "random", split: str = "val", episod
                        greedy=not sample)
     policy = make_agent(agent, ctx)
     use_cells(env, policy)
+    use_sensors(env, policy)
     use_zero_shot(env, policy)
     per_episode = run_episodes(env, policy, seed, record=record)
     results = {

@@ -3,18 +3,23 @@
 Values are plausible rather than real: random image features, a few detected objects with the target's row
 flagged, poses on the 0.25 m grid at the field's rotations and horizons, and memories filled to ``fill`` of
 their capacity (1.0 = full, the worst case for speed, though the cost is the same at any fill: the shapes are
-fixed by the capacities).
+fixed by the capacities). Added sensors (:mod:`mtnav.contracts.sensors`) are computed by their own functions
+from a random step (random actions and moves, the batch's poses and step counts).
 """
 
 from __future__ import annotations
 
+from collections.abc import Sequence
+
+import numpy as np
 import torch
 
 from mtnav.constants import GRID_SIZE, HORIZONS, NUM_CLASSES, ROTATIONS
 from mtnav.contracts import (
     APPEARANCE_DIM, BOX_COLUMNS, CELL_WIDTH, CONFIDENCE_COLUMN, DEFAULT_HISTORY_CAPACITY, OBJECTS_SHAPE, OBSTACLE_CAPACITY,
-    RESNET_SHAPE, TARGET_INDICATOR_COLUMN, TOMG_CAPACITY,
+    RESNET_SHAPE, TARGET_INDICATOR_COLUMN, TOMG_CAPACITY, NO_ACTION, StepView, added_sensors,
 )
+from mtnav.constants import NUM_ACTIONS
 
 
 def _poses(n: int, shape: tuple[int, ...], g: torch.Generator) -> torch.Tensor:
@@ -34,8 +39,10 @@ def dummy_observation(
     tomg_capacity: int = TOMG_CAPACITY,
     history_capacity: int = DEFAULT_HISTORY_CAPACITY,
     obstacle_capacity: int = OBSTACLE_CAPACITY,
+    sensors: Sequence[str] = (),
 ) -> dict[str, torch.Tensor]:
-    """A batch of every observation key; ``target_embedding`` too when ``embedding_dim`` is given.
+    """A batch of every observation key; ``target_embedding`` too when ``embedding_dim`` is given, and the added
+    ``sensors`` (a model's own: ``cfg.sensors()``).
 
     ``target_embeddings`` ``(22, E)``, when given, supplies each sample's target embedding from its class.
     """
@@ -70,4 +77,10 @@ def dummy_observation(
         obs["target_embedding"] = target_embeddings[target].float()
     elif embedding_dim is not None:
         obs["target_embedding"] = torch.randn(b, embedding_dim, generator=g)
+    if sensors:
+        step = StepView(action=torch.randint(NO_ACTION, NUM_ACTIONS, (b,), generator=g).numpy(),
+                        moved=(torch.rand(b, generator=g) < 0.8).numpy(), pose=obs["pose"].numpy(),
+                        steps=torch.randint(0, 30, (b,), generator=g).numpy())
+        for s in added_sensors(sensors):
+            obs[s.name] = torch.from_numpy(np.ascontiguousarray(s.observe(step), dtype=s.dtype))
     return obs

@@ -93,7 +93,9 @@ class ThinkingPolicy(nn.Module):
         missing = [key for key in self.required_inputs if key not in obs and not (key == "image" and CELLS in obs)]
         if missing:
             who = ", ".join(f"{k!r} (read by {self.required_inputs[k][1]})" for k in missing)
-            raise KeyError(f"observation lacks {who}")
+            added = self.cfg.sensors()
+            hint = f"; build its env with sensors={list(added)} (ModelConfig.sensors())" if added else ""
+            raise KeyError(f"observation lacks {who}{hint}")
 
     # ---------------------------------------------------------------------------------------------- forward
     def initial_state(self, batch_size: int, device: torch.device | str | None = None) -> State:

@@ -57,7 +57,8 @@ def model_summary(preset: str, overrides: Iterable[str] | Mapping[str, Any] = ()
     model.eval()
     parts = model_parts(model)
     total = count_parameters(model)
-    obs = dummy_observation(1, target_embeddings=class_embeddings_of(model) if cfg.zero_shot else None)
+    obs = dummy_observation(1, target_embeddings=class_embeddings_of(model) if cfg.zero_shot else None,
+                            sensors=cfg.sensors())
     hidden = model.initial_state(1)
     with torch.inference_mode():
         model(obs, hidden, torch.ones(1))  # the first call pays one-off allocation costs

@@ -3,9 +3,10 @@
 A thinking declares what it reads from the observation (keys with shapes), builds the encoder that turns those
 inputs into its output ``XT_o`` — always a channel block over the 7x7 grid, ``(B, C_x, 7, 7)``, so that MTC and
 fusion treat every thinking alike — and names the meta-ability reward term and metric that belong to it, and the
-model options it owns. Those facts are its :class:`~mtnav.contracts.ThinkingSpec` (torch-free, so configs read it
-without torch): the paper's five are declared in :mod:`mtnav.contracts.thinkings`, a new one gets its spec from
-its class attributes. A model is assembled from the thinkings named in its config; adding a sixth one is one new
+model options it owns. An input the env does not give yet is an added sensor (:mod:`mtnav.contracts.sensors`)
+that the thinking lists in ``sensors``: every env its model runs in then gives it. Those facts are its
+:class:`~mtnav.contracts.ThinkingSpec` (torch-free, so configs read it without torch): the paper's five are
+declared in :mod:`mtnav.contracts.thinkings`, a new one gets its spec from its class attributes. A model is assembled from the thinkings named in its config; adding a sixth one is one new
 module with one ``@register_thinking`` class, imported before the model is built.
 """
 
@@ -18,8 +19,8 @@ from typing import TYPE_CHECKING, ClassVar
 import torch
 from torch import nn
 
-from mtnav.contracts import (GRID, POSE_WIDTH, EpisodeMetric, Option, RewardTerm, ThinkingSpec, register_metric,
-                             register_reward_term, register_spec, thinking_spec)
+from mtnav.contracts import (GRID, POSE_WIDTH, EpisodeMetric, Option, RewardTerm, Sensor, ThinkingSpec,
+                             register_metric, register_reward_term, register_sensor, register_spec, thinking_spec)
 
 if TYPE_CHECKING:  # the config imports this module, never the other way round at run time
     from mtnav.config.model import ModelConfig
@@ -32,6 +33,11 @@ class InputSpec:
     key: str
     shape: tuple[int | str, ...]
     dtype: str = "float32"
+
+    @classmethod
+    def of(cls, sensor: Sensor) -> InputSpec:
+        """The input a registered sensor gives."""
+        return cls(sensor.name, tuple(sensor.shape), sensor.dtype)
 
 
 def memory_inputs(key: str, count_key: str, capacity: str, width: int) -> tuple[InputSpec, ...]:
@@ -68,6 +74,7 @@ class Thinking(ABC):
     options: ClassVar[tuple[Option, ...]] = ()
     reward: ClassVar[RewardTerm | None] = None  # a reward of its own (then reward_term is its name)
     episode_metric: ClassVar[EpisodeMetric | None] = None  # a metric of its own (then metric is its name)
+    sensors: ClassVar[tuple[Sensor | str, ...]] = ()  # inputs the env must add for it (Sensor: registered here)
 
     @abstractmethod
     def inputs(self, cfg: ModelConfig) -> tuple[InputSpec, ...]:
@@ -88,9 +95,10 @@ def register_thinking(cls: type[Thinking]) -> type[Thinking]:
         cls.reward_term = register_reward_term(cls.reward).name
     if cls.episode_metric is not None:
         cls.metric = register_metric(cls.episode_metric).name
+    sensors = tuple(register_sensor(s).name if isinstance(s, Sensor) else s for s in cls.sensors)
     spec = cls.__dict__.get("spec") or ThinkingSpec(
         name=getattr(cls, "name", None), reward_term=cls.reward_term, metric=cls.metric, summary=cls.summary,
-        options=tuple(cls.options))
+        options=tuple(cls.options), sensors=sensors)
     if not isinstance(spec.name, str) or not spec.name.isidentifier():
         raise ValueError(f"a thinking needs a `name` that is an identifier, got {spec.name!r} on {cls.__name__}")
     known = _REGISTRY.get(spec.name)
@@ -98,8 +106,8 @@ def register_thinking(cls: type[Thinking]) -> type[Thinking]:
         raise ValueError(f"a thinking named {spec.name!r} is already registered ({type(known).__name__})")
     register_spec(spec)
     cls.spec = spec
-    cls.name, cls.reward_term, cls.metric, cls.summary, cls.options = (
-        spec.name, spec.reward_term, spec.metric, spec.summary, spec.options)
+    cls.name, cls.reward_term, cls.metric, cls.summary, cls.options, cls.sensors = (
+        spec.name, spec.reward_term, spec.metric, spec.summary, spec.options, spec.sensors)
     _REGISTRY[spec.name] = cls()
     return cls
 

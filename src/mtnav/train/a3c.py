@@ -31,6 +31,7 @@ from mtnav.env.scenes import SceneProvider
 from mtnav.env.task import ObjectNavEnv
 from mtnav.models.policy import build_policy
 from mtnav.train.bookkeeping import RunBook
+from mtnav.train.hooks import Tick, run_hooks, standard_hooks
 from mtnav.train.common import TrainingError
 from mtnav.config.train import TrainConfig
 from mtnav.models.zeroshot import zero_shot_view
@@ -87,7 +88,8 @@ def _work(rank: int, cfg: TrainConfig, shared: nn.Module, adam_state: list, coun
     share = scenes[rank % len(scenes)::cfg.workers] if len(scenes) >= cfg.workers else scenes
     provider = SeenGoalsProvider(dataset, model_cfg.zs_split) if model_cfg.zero_shot else SceneProvider(dataset)
     table = class_embeddings(model_cfg)
-    env = ObjectNavEnv(provider, config=train_task(cfg, model_cfg), train_scenes=share, embeddings=table)
+    env = ObjectNavEnv(provider, config=train_task(cfg, model_cfg), train_scenes=share, embeddings=table,
+                       sensors=model_cfg.sensors())
     env.set_zero_shot(zero_shot_view(model_cfg, "train", embeddings=table))  # the unseen classes never detected
     local = build_policy(model_cfg)
     local.train()
@@ -178,6 +180,9 @@ class A3CTrainer:
         self.counters[3] = -1
         self.lock = self.ctx.Lock()
         self.book = RunBook(cfg, run_dir)
+        # the monitor's polls are its updates; R_MA's window is the workers' (counters[3])
+        self.hooks = standard_hooks(cfg, rma=False, log_seconds=1.0)
+        self.updates = 0
         if resume:
             self._resume()
         self.dataset = open_dataset(cfg.data)
@@ -226,34 +231,40 @@ class A3CTrainer:
             self._stop(stop, procs)
 
     def train(self) -> dict[str, Any]:
-        cfg = self.cfg
+        """Start the workers and watch them: after each poll the hooks run on the steps they made
+        (:mod:`mtnav.train.hooks`: the log every second, validation and checkpoints at their intervals)."""
         stop, reports, procs = self._start()
-        t0, steps0, last_log = time.perf_counter(), self.steps, 0.0
-        next_val = (self.steps // cfg.val_interval + 1) * cfg.val_interval if cfg.val_interval else None
-        next_ckpt = (self.steps // cfg.ckpt_interval + 1) * cfg.ckpt_interval if cfg.ckpt_interval else None
+        t0, steps0 = time.perf_counter(), self.steps
+        before = self.steps
         try:
-            while not self.book.finished(self.steps, self.episodes):
+            while not self.finished():
                 self._drain(reports, procs)
-                now = time.perf_counter()
-                if now - last_log > 1.0:
-                    last_log = now
-                    self.book.log(self.steps, self.episodes, (self.steps - steps0) / max(now - t0, 1e-9))
-                if next_val is not None and self.steps >= next_val:
-                    next_val += cfg.val_interval
-                    self.book.validate(self.steps, self.model, self._extra)
-                if next_ckpt is not None and self.steps >= next_ckpt:
-                    next_ckpt += cfg.ckpt_interval
-                    self.book.checkpoint(self.steps, self.model, self._extra)
+                now, self.updates = self.steps, self.updates + 1
+                run_hooks(self, Tick(before, now, {}, (now - steps0) / max(time.perf_counter() - t0, 1e-9)))
+                before = now
                 time.sleep(POLL_S)
         finally:
             self._stop(stop, procs)
         self._drain(reports, procs, finished=True)
         seconds = time.perf_counter() - t0
-        final_val = self.book.validate(self.steps, self.model, self._extra)
-        self.book.checkpoint(self.steps, self.model, self._extra)
+        final_val = self.validate()
+        self.checkpoint()
         self.book.close()
         return self.book.finish({"steps": self.steps, "episodes": self.episodes, "seconds": seconds,
                                  "steps_per_s": (self.steps - steps0) / max(seconds, 1e-9), "val": final_val})
+
+    # ------------------------------------------------------------------------------ what the hooks call
+    def finished(self) -> bool:
+        return self.book.finished(self.steps, self.episodes)
+
+    def validate(self) -> dict[str, Any] | None:
+        return self.book.validate(self.steps, self.model, self._extra)
+
+    def checkpoint(self) -> None:
+        self.book.checkpoint(self.steps, self.model, self._extra)
+
+    def log(self, tick: Tick) -> None:
+        self.book.log(self.steps, self.episodes, tick.fps)
 
     def _drain(self, reports: Any, procs: list, finished: bool = False) -> None:
         """Collect worker reports; stop the run when a worker failed or died."""

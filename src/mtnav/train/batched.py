@@ -31,6 +31,7 @@ from torch import nn
 from mtnav.models.policy import build_policy
 from mtnav.speed.path import CompileClock, SpeedPath, compile_clock, set_threads, wants_cells
 from mtnav.train.bookkeeping import RunBook
+from mtnav.train.hooks import Tick, run_hooks, standard_hooks
 from mtnav.train.common import TrainingError, pick_device
 from mtnav.config.train import TrainConfig
 from mtnav.train.envs import (
@@ -105,6 +106,7 @@ class BatchedTrainer:
         self.started = 0  # training episodes started (the R_MA clock)
         self.updates = 0
         self.book = RunBook(cfg, run_dir, main=self.is_main)
+        self.hooks = standard_hooks(cfg, self.governor)  # run after each update, in order (mtnav.train.hooks)
 
         obs, _ = self.env.reset(seed=cfg.seed + self.rank)
         self.obs = obs
@@ -120,15 +122,15 @@ class BatchedTrainer:
     def _sum(self, value: float) -> int:
         return sum_over_ranks(value, self.device)
 
-    def _finished(self) -> bool:
+    def finished(self) -> bool:
         done = self.book.finished(self.steps, self.episodes)
         if self.distributed and self.cfg.plateau_window:  # rank 0 alone validates: every rank takes its verdict
             done = any_rank(done, self.device)
         return done
 
     # --------------------------------------------------------------------------------------------- rollout
-    def collect(self) -> int:
-        """One rollout into the storage; returns the episodes that ended on this rank.
+    def collect(self) -> tuple[int, int]:
+        """One rollout into the storage; returns the episodes that ended and that started on this rank.
 
         A2C in one process keeps the rollout's graph (as A3C does: the loss is taken on the very forward passes
         that chose the actions, dropout masks included) instead of replaying it; PPO and distributed A2C replay.
@@ -159,8 +161,7 @@ class BatchedTrainer:
             last_value = self.speed.value(observation_tensors(self.obs, self.device, self.keys),
                                           self.hidden, self.mask)
         st.compute_returns(last_value, self.cfg.gamma, self.cfg.gae_lambda)
-        self._local_started = env.training_episodes - clock
-        return ended
+        return ended, env.training_episodes - clock
 
     # --------------------------------------------------------------------------------------------- update
     def _step(self, parts: LossParts) -> float:
@@ -211,28 +212,19 @@ class BatchedTrainer:
         t0, steps0, compiled0 = time.perf_counter(), self.steps, clock.seconds
         final_val = None
         try:
-            while not self._finished():
+            while not self.finished():
                 mark = (clock.count, clock.seconds)
-                ended = self.collect()
-                started = self._sum(self._local_started)
-                self.started += started
+                ended, started = self.collect()
+                self.started += self._sum(started)
                 self.episodes += self._sum(ended)
                 losses = self.update()
                 self.updates += 1
                 self._note_compile(clock, *mark)
-                if self.governor is not None:
-                    self.governor.tick()
-                prev, self.steps = self.steps, self.steps + per_update
-                if self.rma.closes_at(self.steps):
-                    self._close_rma(self.rma.closed(self.started))
-                if self.is_main and self.updates % cfg.log_interval == 0:
-                    self._log(losses, (self.steps - steps0) / max(time.perf_counter() - t0, 1e-9))
-                if cfg.val_interval and _crossed(prev, self.steps, cfg.val_interval) and not self._finished():
-                    self._validate()
-                if cfg.ckpt_interval and _crossed(prev, self.steps, cfg.ckpt_interval) and not self._finished():
-                    self._checkpoint()
-            final_val = self._validate()
-            self._checkpoint()
+                before, self.steps = self.steps, self.steps + per_update
+                fps = (self.steps - steps0) / max(time.perf_counter() - t0, 1e-9)
+                run_hooks(self, Tick(before, self.steps, losses, fps))  # governor, R_MA, log, validation, ckpt
+            final_val = self.validate()
+            self.checkpoint()
             if self.distributed:
                 dist.barrier()  # the other ranks wait for rank 0's validation and checkpoint
         except BaseException:
@@ -261,19 +253,20 @@ class BatchedTrainer:
             h.update(p.detach().cpu().contiguous().numpy().tobytes())
         return h.hexdigest()
 
-    def _log(self, losses: dict[str, float], fps: float) -> None:
-        rma = float(self.rma.active(self.started))
-        self.book.log(self.steps, self.episodes, fps, losses, {"rma_active": rma})
+    def log(self, tick: Tick) -> None:
+        if self.is_main:
+            rma = float(self.rma.active(self.started))
+            self.book.log(self.steps, self.episodes, tick.fps, tick.losses, {"rma_active": rma})
 
-    def _close_rma(self, window: RmaWindow) -> None:
+    def close_rma(self, window: RmaWindow) -> None:
         """A window left to the run's length closes: the episodes started so far were its last to earn R_MA."""
         self.rma = window
         close_rma_window(self.env, window)
 
-    def _validate(self) -> dict[str, Any] | None:
+    def validate(self) -> dict[str, Any] | None:
         return self.book.validate(self.steps, self.policy, self._extra)
 
-    def _checkpoint(self) -> None:
+    def checkpoint(self) -> None:
         self.book.checkpoint(self.steps, self.policy, self._extra)
 
     # --------------------------------------------------------------------------------------------- state
@@ -305,7 +298,7 @@ class BatchedTrainer:
         c = extra["counters"]
         self.steps, self.episodes, self.started, self.updates = c["steps"], c["episodes"], c["started"], c["updates"]
         if self.rma.open and c.get("rma_window") is not None:
-            self._close_rma(RmaWindow(int(c["rma_window"])))
+            self.close_rma(RmaWindow(int(c["rma_window"])))
         if self.rank == 0:  # other ranks continue with fresh episodes from their own seeds
             set_env_state(self.env, extra["env"])
             self.obs = {k: v.numpy().copy(order="K") for k, v in extra["obs"].items()}
@@ -316,10 +309,6 @@ class BatchedTrainer:
         else:
             torch.manual_seed(self.cfg.seed + self.rank + self.steps)
         self.env.training_episodes = self.started
-
-
-def _crossed(before: int, after: int, interval: int) -> bool:
-    return before // interval != after // interval
 
 
 def _torch_dtype(dtype: Any) -> torch.dtype:

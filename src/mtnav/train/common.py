@@ -223,7 +223,7 @@ class Validator:
         task = cfg.task_config("eval", dataclasses.replace(cfg.task.rewards, meta_ability_episodes=0))
         # maps as cells where the scenes allow it: the policy agent reads them without forming the maps
         self.env = VectorObjectNavEnv(provider, min(cfg.val_envs, len(specs)), config=task, episodes=specs,
-                                      cells=None)
+                                      cells=None, sensors=model.sensors())
         self.zero_shot = model.zero_shot  # the view needs the model's class embeddings: set at each validation
         self.seed = seed
 

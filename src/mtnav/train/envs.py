@@ -174,7 +174,8 @@ def _local_train_env(dataset: OfflineDataset, train: TrainConfig, model: ModelCo
     provider = SeenGoalsProvider(dataset, model.zs_split) if model.zero_shot else SceneProvider(dataset)
     cfg = train_task(train, model)
     table = class_embeddings(model)
-    env = VectorObjectNavEnv(provider, num_envs, config=cfg, train_scenes=list(scenes), embeddings=table, cells=cells)
+    env = VectorObjectNavEnv(provider, num_envs, config=cfg, train_scenes=list(scenes), embeddings=table, cells=cells,
+                             sensors=model.sensors())
     env.set_zero_shot(zero_shot_view(model, "train", embeddings=table))  # the unseen classes never detected
     return env
 

@@ -8,6 +8,7 @@ GPU; each rank takes ``cuda:LOCAL_RANK``. Rank 0 writes ``config.yaml``; rank 0 
 from __future__ import annotations
 
 import contextlib
+import importlib
 import logging
 import os
 from pathlib import Path
@@ -119,6 +120,17 @@ def config_differences(a: TrainConfig, b: TrainConfig) -> list[str]:
     return [k for k in dict.fromkeys([*fa, *fb]) if fa.get(k) != fb.get(k)]
 
 
+# Each trainer= by its class (imported when used); both implement mtnav.train.hooks.Trainer.
+TRAINER_CLASSES = {"a2c": "mtnav.train.batched:BatchedTrainer", "ppo": "mtnav.train.batched:BatchedTrainer",
+                   "a3c": "mtnav.train.a3c:A3CTrainer"}
+
+
+def trainer_class(name: str) -> type:
+    """The class that trains ``trainer=name``: ``cls(cfg, run_dir, resume=...).train()``."""
+    module, _, attr = TRAINER_CLASSES[name].partition(":")
+    return getattr(importlib.import_module(module), attr)
+
+
 def _init_distributed(cfg: TrainConfig) -> bool:
     if int(os.environ.get("WORLD_SIZE", "1")) <= 1 or dist.is_initialized():
         return False
@@ -186,15 +198,8 @@ def _train(cfg: TrainConfig, run_dir: str | Path | None, resume: bool, changed: 
         folder: Path | None = None
         if write:
             cfg, folder = _resolve_on_rank0(cfg, run_dir, resume, changed, stack)
-        if cfg.trainer == "a3c":
-            if dist.is_initialized():
-                raise TrainConfigError("trainer=a3c runs its own worker processes: launch it without torchrun")
-            from mtnav.train.a3c import A3CTrainer
-
-            result = A3CTrainer(cfg, folder, resume=resume).train()
-        else:
-            from mtnav.train.batched import BatchedTrainer
-
-            result = BatchedTrainer(cfg, folder, resume=resume).train()
+        if cfg.trainer == "a3c" and dist.is_initialized():
+            raise TrainConfigError("trainer=a3c runs its own worker processes: launch it without torchrun")
+        result = trainer_class(cfg.trainer)(cfg, folder, resume=resume).train()
         result["run_dir"] = str(folder) if folder else None
         return result
