@@ -54,3 +54,16 @@ def test_the_loop_validates_and_checkpoints_where_the_intervals_fall_and_runs_an
     # during the run at 160 and 320 (and 240 for the checkpoint); at 480 the run is over, so only the final pair
     assert done == [("val", 160), ("ckpt", 240), ("val", 320), ("val", 480), ("ckpt", 480)]
     assert result["steps"] == 480
+
+
+def test_the_hooks_leave_the_update_alone_validating_mid_run_gives_the_weights_of_a_bare_loop(test_dataset):
+    # a fixed R_MA window (the env counts it), so the one hook that changes training, rma_window, has nothing to do
+    items = [f"data={test_dataset}", *TINY, "total_steps=240", "rma_episodes=20"]
+    hooked = BatchedTrainer(train_config("quick", [*items, "val_interval=80", "ckpt_interval=80"]))
+    hooked.train()  # validates (and would checkpoint) after every update
+    bare = BatchedTrainer(train_config("quick", items))
+    for _ in range(3):  # the same three updates and counters, no hook between them
+        ended, started = bare.collect()
+        bare.started += started
+        bare.update()
+    assert hooked.param_digest() == bare.param_digest()

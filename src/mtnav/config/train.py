@@ -16,10 +16,12 @@ where that is unique (``lr=3e-4``, ``collisions=any``, ``lstm_hidden=64``); Omeg
 from __future__ import annotations
 
 import dataclasses
-import math
 import os
 import typing
 from collections.abc import Iterable, Mapping
+from collections.abc import Iterator
+from contextlib import contextmanager
+from contextvars import ContextVar
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -29,30 +31,26 @@ from mtnav.config.task import LEGACY_OBSTACLE_REPEATS, PROGRAM_SET, RewardConfig
 from mtnav.config.task import with_items as task_with_items
 from mtnav.errors import MissingFileError, OptionError
 from mtnav.config.model_presets import preset_config
-from mtnav.config.options import Tree, check_seed, flat, parse_items
+from mtnav.config.options import Tree, flat, parse_items
+from mtnav.config.sections import (COMPILE_MODES, DEVICES, IMAGE_CELLS_MODES, PRECISIONS, SPEEDS,  # noqa: F401
+                                   TRAINERS, UPPER_BOUNDS, Sections, TrainConfigError, check_across, sections_of)
 from mtnav.config.stopping import PlateauRule
 
-TRAINERS: tuple[str, ...] = ("a2c", "ppo", "a3c")
-DEVICES: tuple[str, ...] = ("auto", "cpu", "cuda")
-PRECISIONS: tuple[str, ...] = ("fp32", "bf16", "auto")
-COMPILE_MODES: tuple[str, ...] = ("off", "on", "auto")  # mtnav.train.compiled (kept torch-free here)
-IMAGE_CELLS_MODES: tuple[str, ...] = ("off", "on", "auto")  # mtnav.thinking.cells
-SPEEDS: tuple[str, ...] = ("fast", "plain")  # mtnav.speed (kept torch-free here)
 DEFAULT_DATA = "data/ithor"
+_DEFERRED: ContextVar[bool] = ContextVar("mtnav_deferred_validation", default=False)
 
 
-class TrainConfigError(ConfigError):
-    """A bad training option; the message names it."""
+@contextmanager
+def deferred_validation() -> Iterator[None]:
+    """Configs made inside are not validated: a preset and its overrides are merged first and the result
+    validated once (:func:`mtnav.config.run.run_config`)."""
+    token = _DEFERRED.set(True)
+    try:
+        yield
+    finally:
+        _DEFERRED.reset(token)
 
 
-# The largest value each size and count may take: far beyond any run (the paper's 3M episodes are about 2e8
-# steps), and small enough that a typo such as num_envs=1e20 is refused by name instead of crashing an allocation.
-UPPER_BOUNDS: dict[str, int] = {"num_envs": 1 << 16, "val_envs": 1 << 16, "rollout": 100_000, "workers": 4096,
-                                "a3c_rollout": 100_000, "ppo_epochs": 10_000, "ppo_minibatches": 1 << 16,
-                                "val_episodes": 10_000_000, "keep_last": 1_000_000, "log_interval": 10**9,
-                                "threads": 4096, "env_workers": 4096, "total_steps": 10**13,
-                                "total_episodes": 10**12, "val_interval": 10**13, "ckpt_interval": 10**13,
-                                "plateau_window": 10**13, "min_steps": 10**13}
 # What one rollout sample of the batched trainer holds at most: the 512 x 7 x 7 float32 image dominates.
 SAMPLE_BYTES = 512 * 7 * 7 * 4
 
@@ -133,83 +131,19 @@ class TrainConfig:
     speed: str = "fast"  # batched: fast (the above, mtnav.speed) | plain (eager, fp32, dense maps: the same update)
 
     def __post_init__(self) -> None:
-        self.validate()
+        if not _DEFERRED.get():  # inside deferred_validation() the caller validates the finished config once
+            self.validate()
 
     def validate(self) -> None:
-        """Refuse inconsistent values with a message naming the option."""
-        if self.trainer not in TRAINERS:
-            raise TrainConfigError(f"training option 'trainer' is {self.trainer!r}; choose one of {', '.join(TRAINERS)}")
-        if self.precision not in PRECISIONS:
-            raise TrainConfigError(f"training option 'precision' is {self.precision!r}; choose one of "
-                                   f"{', '.join(PRECISIONS)}")
-        if self.precision == "bf16" and self.trainer == "a3c":  # auto means fp32 there
-            raise TrainConfigError("training option 'precision=bf16' is for the batched trainers (a2c, ppo); the "
-                                   "A3C trainer runs in float32, as the paper's")
-        if self.compile not in COMPILE_MODES:
-            raise TrainConfigError(f"training option 'compile' is {self.compile!r}; choose one of "
-                                   f"{', '.join(COMPILE_MODES)}")
-        if self.image_cells not in IMAGE_CELLS_MODES:
-            raise TrainConfigError(f"training option 'image_cells' is {self.image_cells!r}; choose one of "
-                                   f"{', '.join(IMAGE_CELLS_MODES)}")
-        if self.speed not in SPEEDS:
-            raise TrainConfigError(f"training option 'speed' is {self.speed!r}; choose one of {', '.join(SPEEDS)}")
-        if self.speed == "plain":
-            asked = [f"{k}={v}" for k, v in (("precision", self.precision), ("compile", self.compile),
-                                              ("image_cells", self.image_cells)) if v in ("bf16", "on")]
-            if asked:
-                raise TrainConfigError(f"training option 'speed=plain' trains eager, in float32, on dense maps: drop "
-                                       f"{', '.join(asked)}")
-        if self.device not in DEVICES:
-            raise TrainConfigError(f"training option 'device' is {self.device!r}; choose one of {', '.join(DEVICES)}")
-        if self.trainer == "a3c" and self.env_workers:
-            raise TrainConfigError("training option 'env_workers' is for the batched trainers (a2c, ppo); A3C's "
-                                   "workers each step their own env")
-        if self.trainer == "a3c" and self.device == "cuda":
-            raise TrainConfigError("trainer=a3c runs on the CPU (its workers share memory); set device=cpu")
-        try:  # numpy's global seed is 0 .. 2**32 - 1, and each rank adds its rank
-            check_seed(self.seed, "training option 'seed'")
-        except OptionError as e:
-            raise TrainConfigError(str(e)) from None
-        for name in ("num_envs", "rollout", "workers", "a3c_rollout", "ppo_epochs", "ppo_minibatches", "val_episodes", "val_envs",
-                     "keep_last", "log_interval"):
-            if getattr(self, name) < 1:
-                raise TrainConfigError(f"training option {name!r} must be >= 1, got {getattr(self, name)}")
-        for name in ("total_steps", "total_episodes", "val_interval", "ckpt_interval", "threads", "env_workers",
-                     "plateau_window", "min_steps"):
-            if getattr(self, name) < 0:
-                raise TrainConfigError(f"training option {name!r} must be >= 0, got {getattr(self, name)}")
-        for name, most in UPPER_BOUNDS.items():
-            if getattr(self, name) > most:
-                raise TrainConfigError(f"training option {name!r} must be at most {most:,}, got {getattr(self, name):,}")
-        for f in dataclasses.fields(self):
-            value = getattr(self, f.name)
-            if isinstance(value, float) and not math.isfinite(value):
-                raise TrainConfigError(f"training option {f.name!r} must be a finite number, got {value}")
-        if self.total_steps == 0 and self.total_episodes == 0:
-            raise TrainConfigError("training options 'total_steps' and 'total_episodes' are both 0: set one to cap "
-                                   "the run")
-        if self.plateau_window:
-            if not self.val_interval or self.plateau_window < self.val_interval:
-                raise TrainConfigError(f"training option 'plateau_window' ({self.plateau_window}) needs validations "
-                                       f"within it: set 'val_interval' to at most {self.plateau_window}")
-            if not self.total_steps:
-                raise TrainConfigError("training option 'plateau_window' needs 'total_steps' as the run's maximum")
-        if self.total_steps and self.min_steps > self.total_steps:
-            raise TrainConfigError(f"training option 'min_steps' ({self.min_steps}) is above 'total_steps' "
-                                   f"({self.total_steps})")
-        for name in ("lr", "adam_eps", "max_grad_norm", "ppo_clip", "plateau_delta"):
-            if not getattr(self, name) > 0:
-                raise TrainConfigError(f"training option {name!r} must be > 0, got {getattr(self, name)}")
-        for name in ("gamma", "gae_lambda"):
-            if not 0.0 <= getattr(self, name) <= 1.0:
-                raise TrainConfigError(f"training option {name!r} must be in [0, 1], got {getattr(self, name)}")
-        for name in ("entropy_coef", "value_coef"):
-            if getattr(self, name) < 0:
-                raise TrainConfigError(f"training option {name!r} must be >= 0, got {getattr(self, name)}")
-        if self.trainer == "ppo" and self.num_envs % self.ppo_minibatches:
-            raise TrainConfigError(f"training option 'ppo_minibatches' ({self.ppo_minibatches}) must divide "
-                                   f"'num_envs' ({self.num_envs}): minibatches hold whole environments")
+        """Refuse inconsistent values with a message naming the option: each section checks its own options as it
+        is made (:mod:`mtnav.config.sections`), then the rules across them, then the model (built once, kept)."""
+        check_across(self, self.sections)
         self.model_config()  # the model preset and its overrides must make a valid model
+
+    @property
+    def sections(self) -> Sections:
+        """The typed sections of this config: ``algorithm``, ``speed``, ``validation``, ``checkpoints``."""
+        return sections_of(self)
 
     def plateau_rule(self) -> PlateauRule:
         """The run's early-stopping rule (inactive when ``plateau_window`` is 0)."""
@@ -221,10 +155,14 @@ class TrainConfig:
         return dataclasses.replace(self.task, mode=mode, rewards=rewards or self.task.rewards)
 
     def model_config(self) -> ModelConfig:
-        """The model this run trains: the preset with its overrides."""
-        cfg = preset_config(self.model, self.model_overrides)
-        if cfg.agent != "thinking":
-            raise TrainConfigError(f"model preset {self.model!r} has nothing to train (agent={cfg.agent!r})")
+        """The model this run trains: the preset with its overrides, built on the first call and kept (both
+        configs are frozen; a ``replace()`` makes a new config, which builds its own)."""
+        cfg = self.__dict__.get("_model")
+        if cfg is None:
+            cfg = preset_config(self.model, self.model_overrides)
+            if cfg.agent != "thinking":
+                raise TrainConfigError(f"model preset {self.model!r} has nothing to train (agent={cfg.agent!r})")
+            object.__setattr__(self, "_model", cfg)
         return cfg
 
     @property
@@ -313,11 +251,18 @@ def from_run_tree(tree: Mapping[str, Any]) -> TrainConfig:
 
 def with_items(cfg: TrainConfig, items: Iterable[str] | Mapping[str, Any]) -> TrainConfig:
     """``cfg`` with ``key=value`` items applied: any leaf of :func:`run_tree` by path or unique name."""
+    return apply_items(cfg, items)[0]
+
+
+def apply_items(cfg: TrainConfig, items: Iterable[str] | Mapping[str, Any]) -> tuple[TrainConfig, tuple[str, ...]]:
+    """:func:`with_items`, and the fields the items set (what a resumed run compares), from one parse."""
     changes = _changes(cfg, items)
+    names = tuple(changes)
     task = changes.pop("task", None)
     model = changes.pop("model_overrides", None)
-    return cfg.replace(**changes, task=task_with_items(cfg.task, task) if task else cfg.task,
-                       model_overrides={**cfg.model_overrides, **(model or {})})
+    new = cfg.replace(**changes, task=task_with_items(cfg.task, task) if task else cfg.task,
+                      model_overrides={**cfg.model_overrides, **(model or {})})
+    return new, names
 
 
 def item_fields(cfg: TrainConfig, items: Iterable[str]) -> dict[str, Any]:

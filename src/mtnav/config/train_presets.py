@@ -10,7 +10,7 @@ from typing import Any
 
 from mtnav.config.model import ConfigError
 from mtnav.config.model_presets import preset_config
-from mtnav.config.train import TrainConfig, TrainConfigError, with_items
+from mtnav.config.train import TrainConfig, TrainConfigError, apply_items, deferred_validation
 
 
 # The update schedule both presets share (docs/results/protocol/, 2 seeds): the batched trainer learns with it about
@@ -56,18 +56,37 @@ def is_preset(name: str) -> bool:
 
 
 def train_config(preset: str, overrides: Iterable[str] = ()) -> TrainConfig:
-    """The config of training preset ``preset`` (or of a model preset, trained with the defaults), plus overrides.
+    """The config of training preset ``preset`` (or of a model preset, trained with the defaults), plus overrides,
+    validated once (:func:`mtnav.config.run.run_config`, which also says which fields the overrides set).
 
     ``model=`` switches the model preset; the preset's own model overrides stay unless overridden again.
     """
+    return merged(preset, overrides)[0]
+
+
+def merged(preset: str, overrides: Iterable[str] = ()) -> tuple[TrainConfig, tuple[str, ...]]:
+    """The preset with ``overrides`` applied in one parse, validated once; and the fields they set."""
+    with deferred_validation():
+        cfg, changed = apply_items(preset_base(preset), overrides)
+    cfg.validate()
+    return cfg, changed
+
+
+def preset_base(preset: str) -> TrainConfig:
+    """The config a preset starts from, before any override (not validated here: the merged config is)."""
+    model = None
     if preset in TRAIN_PRESETS:
         base = dict(TRAIN_PRESETS[preset])
         base.setdefault("name", preset)
     else:
         try:
-            preset_config(preset)
+            model = preset_config(preset)
         except ConfigError:
             raise TrainConfigError(f"unknown preset {preset!r}: training presets {', '.join(TRAIN_PRESETS)}; or a "
                                    "model preset (mtnav model summary)") from None
         base = dict(model=preset, name=preset, total_steps=1_000_000)
-    return with_items(TrainConfig.from_dict(base), overrides)
+    with deferred_validation():  # our own presets' values, typed already: no parse
+        cfg = TrainConfig(**base)
+    if model is not None and model.agent == "thinking":
+        object.__setattr__(cfg, "_model", model)  # the preset just built, kept as model_config() keeps it
+    return cfg

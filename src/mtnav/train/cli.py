@@ -41,13 +41,14 @@ def register(sub: argparse._SubParsersAction) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    from mtnav.config.train import TrainConfigError, item_fields
-    from mtnav.config.train_presets import train_config
+    from mtnav.config.run import run_config
+    from mtnav.config.train import TrainConfigError
     from mtnav.train.launch import launch_ranks, tie_rank_to_launcher
     from mtnav.train.run import train
 
     tie_rank_to_launcher()  # a rank of --procs N (or of any torchrun): no orphan when the launcher is killed
-    cfg = train_config(args.preset, args.overrides)
+    run_cfg = run_config(args.preset, args.overrides)  # parsed once, validated once
+    cfg = run_cfg.train
     if args.procs < 1:
         raise TrainConfigError(f"--procs must be >= 1, got {args.procs}")
     if args.procs > 1 and "WORLD_SIZE" not in os.environ:
@@ -56,7 +57,7 @@ def run(args: argparse.Namespace) -> int:
                                    "worker processes (workers=N)")
         return launch_ranks(args.procs, args.preset, args.overrides, args.run_dir, args.resume)
     # on --resume, an option that differs from the run's is refused unless a resumed run may change it
-    result = train(cfg, args.run_dir, resume=args.resume, changed=item_fields(cfg, args.overrides))
+    result = train(cfg, args.run_dir, resume=args.resume, changed=run_cfg.changed_values())
     if int(os.environ.get("RANK", "0")) != 0:  # under torchrun rank 0 alone validates, writes and reports
         return 0
     val = result.get("val") or {}
