@@ -8,15 +8,11 @@ from __future__ import annotations
 
 import json
 import os
-import shutil
 import subprocess
 import sys
-from pathlib import Path
 
 import pytest
 
-ROOT = Path(__file__).resolve().parents[2]
-EXAMPLE = ROOT / "examples" / "turn_thinking"
 pytestmark = pytest.mark.slow
 THINKINGS = "thinkings=intuition,search,navigation,exploration,obstacle,turn"
 TINY = ["total_steps=2000", "num_envs=8", "rollout=10", "val_episodes=2", "val_envs=4", "progress=false",
@@ -24,20 +20,8 @@ TINY = ["total_steps=2000", "num_envs=8", "rollout=10", "val_episodes=2", "val_e
 
 
 @pytest.fixture(scope="module")
-def site(tmp_path_factory) -> Path:
-    target, source = tmp_path_factory.mktemp("site"), tmp_path_factory.mktemp("example") / "turn_thinking"
-    shutil.copytree(EXAMPLE, source)  # pip builds in the source folder: a copy keeps the checkout clean
-    subprocess.run([sys.executable, "-m", "pip", "install", "-q", "--no-deps", "--no-build-isolation", "--no-index",
-                    "--target", str(target), str(source)], check=True, capture_output=True)
-    assert (target / "mtnav_turn").is_dir()
-    return target
-
-
-def _run(site: Path, *args: str, cwd: Path) -> str:
-    env = {**os.environ, "PYTHONPATH": str(site)}
-    done = subprocess.run(args, cwd=cwd, env=env, capture_output=True, text=True)
-    assert done.returncode == 0, done.stderr[-2000:]
-    return done.stdout
+def site(install_example):
+    return install_example("turn_thinking", "mtnav_turn")
 
 
 def test_the_plugin_s_reward_is_paid_inside_the_window_only(site, tmp_path):
@@ -60,7 +44,7 @@ from mtnav.config.model_presets import preset_config
 from mtnav.train.envs import reward_config
 print(reward_config(preset_config("mt", ["%s", "turn_penalty=-0.004"])).extra)
 """ % THINKINGS
-    out = _run(site, sys.executable, "-c", code, cwd=tmp_path).split("\n")
+    out = site.run(sys.executable, "-c", code, cwd=tmp_path).split("\n")
     assert out[0] == "turn turn_rate"
     assert float(out[1]) == pytest.approx(-0.005) and float(out[2]) == 0.0
     assert out[3] == "[-0.005, 0.0, -0.005]"
@@ -69,12 +53,12 @@ print(reward_config(preset_config("mt", ["%s", "turn_penalty=-0.004"])).extra)
 
 def test_a_model_with_the_sixth_thinking_trains_evaluates_and_is_summarised(site, test_dataset, tmp_path):
     run = tmp_path / "run"
-    _run(site, "mtnav", "train", "quick", THINKINGS, "turn_penalty=-0.005", f"data={test_dataset}", *TINY,
+    site.run("mtnav", "train", "quick", THINKINGS, "turn_penalty=-0.005", f"data={test_dataset}", *TINY,
          "--run-dir", str(run), cwd=tmp_path)
     saved = json.loads(json.dumps(__import__("yaml").safe_load((run / "config.yaml").read_text())))
     assert "turn" in json.dumps(saved) and (run / "checkpoints" / "best.pt").is_file()
     out = tmp_path / "eval.json"
-    _run(site, "mtnav", "eval", "--agent", str(run / "checkpoints" / "best.pt"), "--data", str(test_dataset),
+    site.run("mtnav", "eval", "--agent", str(run / "checkpoints" / "best.pt"), "--data", str(test_dataset),
          "--split", "val", "--episodes", "3", "--record", "--out", str(out), cwd=tmp_path)
     results = json.loads(out.read_text())
     for e in results["episodes"]:  # the metric recomputed from the recorded actions
@@ -82,14 +66,14 @@ def test_a_model_with_the_sixth_thinking_trains_evaluates_and_is_summarised(site
         assert e["turn_rate"] == pytest.approx(sum(a in (1, 2) for a in actions) / len(actions))
     rates = [e["turn_rate"] for e in results["episodes"]]
     assert results["summary"]["turn_rate"] == pytest.approx(sum(rates) / len(rates))
-    summary = _run(site, "mtnav", "model", "summary", "mt", THINKINGS, "size=small", cwd=tmp_path)
+    summary = site.run("mtnav", "model", "summary", "mt", THINKINGS, "size=small", cwd=tmp_path)
     assert "thinking/turn" in summary and "turn" in json.loads(summary.strip().splitlines()[-1])["reward_terms"]
 
 
 def test_without_the_package_its_checkpoint_is_refused_by_name(site, test_dataset, tmp_path):
     run = tmp_path / "run"
     # trained with the envs in a worker process, which finds the plug-in's reward term on its own
-    _run(site, "mtnav", "train", "quick", THINKINGS, f"data={test_dataset}", *TINY, "env_workers=1",
+    site.run("mtnav", "train", "quick", THINKINGS, f"data={test_dataset}", *TINY, "env_workers=1",
          "--run-dir", str(run), cwd=tmp_path)
     rows = [json.loads(line) for line in (run / "metrics" / "train.jsonl").read_text().splitlines()]
     assert rows and "turn_rate" in rows[-1]  # the worker's episodes carry the plug-in's metric

@@ -7,16 +7,12 @@ subprocess with that folder on the path, so no other test sees the plug-in. Noth
 from __future__ import annotations
 
 import json
-import os
-import shutil
-import subprocess
 import sys
 from pathlib import Path
 
 import pytest
 
 ROOT = Path(__file__).resolve().parents[2]
-EXAMPLE = ROOT / "examples" / "last_action_input"
 pytestmark = pytest.mark.slow
 THINKINGS = "thinkings=intuition,search,navigation,exploration,obstacle,momentum"
 TINY = ["total_steps=2000", "num_envs=8", "rollout=10", "val_episodes=2", "val_envs=4", "progress=false",
@@ -24,20 +20,8 @@ TINY = ["total_steps=2000", "num_envs=8", "rollout=10", "val_episodes=2", "val_e
 
 
 @pytest.fixture(scope="module")
-def site(tmp_path_factory) -> Path:
-    target, source = tmp_path_factory.mktemp("site"), tmp_path_factory.mktemp("example") / "last_action_input"
-    shutil.copytree(EXAMPLE, source)
-    subprocess.run([sys.executable, "-m", "pip", "install", "-q", "--no-deps", "--no-build-isolation", "--no-index",
-                    "--target", str(target), str(source)], check=True, capture_output=True)
-    assert (target / "mtnav_last_action").is_dir()
-    return target
-
-
-def _run(site: Path, *args: str, cwd: Path) -> str:
-    env = {**os.environ, "PYTHONPATH": str(site)}
-    done = subprocess.run(args, cwd=cwd, env=env, capture_output=True, text=True)
-    assert done.returncode == 0, done.stderr[-2000:]
-    return done.stdout
+def site(install_example):
+    return install_example("last_action_input", "mtnav_last_action")
 
 
 def test_the_sensor_is_the_one_hot_of_the_action_taken_in_both_envs(site, test_dataset, tmp_path):
@@ -66,7 +50,7 @@ first = o["last_action"].tolist()
 o, *_ = single.step(2)
 print(bad, first, o["last_action"].tolist(), single.observation_space.contains(o))
 """ % (THINKINGS, test_dataset)
-    out = _run(site, sys.executable, "-c", code, cwd=tmp_path).strip().split("\n")
+    out = site.run(sys.executable, "-c", code, cwd=tmp_path).strip().split("\n")
     assert out[0] == "('last_action',)"
     assert out[1] == "0 [0.0, 0.0, 0.0, 0.0, 0.0, 0.0] [0.0, 0.0, 1.0, 0.0, 0.0, 0.0] True"
 
@@ -74,15 +58,15 @@ print(bad, first, o["last_action"].tolist(), single.observation_space.contains(o
 @pytest.mark.parametrize("workers", ["0", "1"])
 def test_a_model_reading_the_new_input_trains_and_evaluates(site, test_dataset, tmp_path, workers):
     run = tmp_path / "run"
-    _run(site, "mtnav", "train", "quick", THINKINGS, f"data={test_dataset}", *TINY, f"env_workers={workers}",
+    site.run("mtnav", "train", "quick", THINKINGS, f"data={test_dataset}", *TINY, f"env_workers={workers}",
          "--run-dir", str(run), cwd=tmp_path)
     assert (run / "checkpoints" / "best.pt").is_file()
     out = tmp_path / "eval.json"
-    _run(site, "mtnav", "eval", "--agent", str(run / "checkpoints" / "best.pt"), "--data", str(test_dataset),
+    site.run("mtnav", "eval", "--agent", str(run / "checkpoints" / "best.pt"), "--data", str(test_dataset),
          "--split", "val", "--episodes", "3", "--out", str(out), cwd=tmp_path)
     results = json.loads(out.read_text())
     assert results["evaluated"] > 0 and 0.0 <= results["summary"]["success"] <= 1.0
-    summary = _run(site, "mtnav", "model", "summary", "mt", THINKINGS, "size=small", cwd=tmp_path)
+    summary = site.run("mtnav", "model", "summary", "mt", THINKINGS, "size=small", cwd=tmp_path)
     assert "thinking/momentum" in summary
 
 

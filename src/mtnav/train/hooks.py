@@ -101,30 +101,36 @@ class LogHook(Hook):
             trainer.log(tick)
 
 
-class ValidationHook(Hook):
-    """Validate every ``interval`` steps (0: only at the end, which the trainer does itself)."""
+class IntervalHook(Hook):
+    """Act every ``interval`` steps (0: only at the end, which the trainer does itself), unless the run is over."""
+
+    def __init__(self, interval: int) -> None:
+        self.interval = int(interval)
+
+    def after_update(self, trainer: Trainer, tick: Tick) -> None:
+        if tick.crossed(self.interval) and not trainer.finished():
+            self.act(trainer)
+
+    def act(self, trainer: Trainer) -> None:  # pragma: no cover - abstract
+        raise TypeError(f"{type(self).__name__} must implement act(trainer)")
+
+
+class ValidationHook(IntervalHook):
+    """Validate every ``val_interval`` steps."""
 
     name = "validation"
 
-    def __init__(self, interval: int) -> None:
-        self.interval = int(interval)
-
-    def after_update(self, trainer: Trainer, tick: Tick) -> None:
-        if tick.crossed(self.interval) and not trainer.finished():
-            trainer.validate()
+    def act(self, trainer: Trainer) -> None:
+        trainer.validate()
 
 
-class CheckpointHook(Hook):
-    """Write a checkpoint every ``interval`` steps (0: only at the end, which the trainer does itself)."""
+class CheckpointHook(IntervalHook):
+    """Write a checkpoint every ``ckpt_interval`` steps."""
 
     name = "checkpoint"
 
-    def __init__(self, interval: int) -> None:
-        self.interval = int(interval)
-
-    def after_update(self, trainer: Trainer, tick: Tick) -> None:
-        if tick.crossed(self.interval) and not trainer.finished():
-            trainer.checkpoint()
+    def act(self, trainer: Trainer) -> None:
+        trainer.checkpoint()
 
 
 def standard_hooks(cfg: Any, governor: Any = None, rma: bool = True, log_seconds: float = 0.0) -> list[Hook]:
