@@ -51,8 +51,26 @@ class BatchedTrainer:
     """``BatchedTrainer(cfg, run_dir).train()``; ``run_dir`` None trains without writing anything (tests, bench)."""
 
     def __init__(self, cfg: TrainConfig, run_dir: Path | None = None, resume: bool = False) -> None:
+        """The run's parts in the order they depend on each other: ranks and seeds, the policy and its envs, the
+        update (speed seam, optimiser, storage), the counters and hooks, the first episodes (or the checkpoint's)."""
         self.cfg = cfg
         self.run_dir = run_dir
+        self._join_ranks_and_seed()
+        self._build_policy_and_envs()
+        self._build_update()
+        self.steps = 0  # counters, global over ranks
+        self.episodes = 0  # training episodes ended
+        self.started = 0  # training episodes started (the R_MA clock)
+        self.updates = 0
+        self.book = RunBook(cfg, run_dir, main=self.is_main)
+        self.hooks = standard_hooks(cfg, self.governor)  # run after each update, in order (mtnav.train.hooks)
+        self._start_episodes()
+        if resume:
+            self._resume()
+        self.book.open(self.dataset, self.steps, resume)
+
+    def _join_ranks_and_seed(self) -> None:
+        cfg = self.cfg
         self.distributed = dist.is_available() and dist.is_initialized()
         self.rank = dist.get_rank() if self.distributed else 0
         self.world = dist.get_world_size() if self.distributed else 1
@@ -61,23 +79,28 @@ class BatchedTrainer:
         self.governor = set_threads(cfg.threads, self.world)  # None: the option fixed them
         torch.manual_seed(cfg.seed + self.rank)
         np.random.seed(cfg.seed + self.rank)
+
+    def _build_policy_and_envs(self) -> None:
+        cfg = self.cfg
         self.model_cfg = cfg.model_config()
         self.rma = rma_window(cfg, self.model_cfg)  # when R_MA is paid (a window left to the run closes later)
-
         self.dataset = open_dataset(cfg.data)
         self.scenes = train_scenes(self.dataset, self.rank, self.world)
         self.policy = build_policy(self.model_cfg).to(self.device)
         self.policy.train()
         # on a GPU each observation is copied to the device at once, so env workers may hand out their buffers
-        plain = cfg.speed == "plain"
         self.env = make_train_env(self.dataset, cfg, self.model_cfg, cfg.num_envs, self.scenes,
                                   copy_obs=self.device.type == "cpu",
-                                  cells=wants_cells(self.policy, cfg.image_cells, plain))
+                                  cells=wants_cells(self.policy, cfg.image_cells, cfg.speed == "plain"))
         self.cells = bool(getattr(self.env, "cells", False))
+
+    def _build_update(self) -> None:
+        """The speed seam, the network the update differentiates (DDP for distributed PPO), Adam, the storage."""
+        cfg = self.cfg
         # A2C keeps its rollout's graph, distributed or not (each rank all-reduces its gradients by hand after the
         # backward, see _step); PPO replays its rollout through DistributedDataParallel.
         self.keep_graph = cfg.trainer == "a2c"
-        self.speed = SpeedPath(self.policy, self.device, keep_graph=self.keep_graph, plain=plain,
+        self.speed = SpeedPath(self.policy, self.device, keep_graph=self.keep_graph, plain=cfg.speed == "plain",
                                precision=cfg.precision, compile_mode=cfg.compile, total_steps=cfg.total_steps,
                                dropout=self.model_cfg.dropout > 0,
                                image_table=self.env.image_table if self.cells else None)
@@ -100,23 +123,12 @@ class BatchedTrainer:
         self.rollout = Rollout(self.storage)  # the last one collected
         self.learner = Learner(self._replay, self._learn, cfg)
 
-        # counters: global over ranks
-        self.steps = 0
-        self.episodes = 0  # training episodes ended
-        self.started = 0  # training episodes started (the R_MA clock)
-        self.updates = 0
-        self.book = RunBook(cfg, run_dir, main=self.is_main)
-        self.hooks = standard_hooks(cfg, self.governor)  # run after each update, in order (mtnav.train.hooks)
-
-        obs, _ = self.env.reset(seed=cfg.seed + self.rank)
-        self.obs = obs
+    def _start_episodes(self) -> None:
+        self.obs, _ = self.env.reset(seed=self.cfg.seed + self.rank)
         self.started = self._sum(self.env.training_episodes)
         self.env.training_episodes = self.started
-        self.hidden = self.policy.initial_state(cfg.num_envs, self.device)
-        self.mask = torch.zeros(cfg.num_envs, device=self.device)  # the first step starts episodes
-        if resume:
-            self._resume()
-        self.book.open(self.dataset, self.steps, resume)
+        self.hidden = self.policy.initial_state(self.cfg.num_envs, self.device)
+        self.mask = torch.zeros(self.cfg.num_envs, device=self.device)  # the first step starts episodes
 
     # --------------------------------------------------------------------------------------------- helpers
     def _sum(self, value: float) -> int:
