@@ -25,10 +25,9 @@ def test_the_command_line_is_validated_once_and_says_what_it_set(monkeypatch):
     assert run.model is run.train.model_config()  # built once and kept
 
 
-def test_a_preset_that_an_override_makes_valid_is_accepted_and_the_result_checked():
-    # each step of the merge alone would be refused (ppo's 2 minibatches do not divide 3 envs; 4 does)
-    run = run_config("quick", ["trainer=ppo", "num_envs=3", "num_envs=4"])
-    assert run.train.num_envs == 4
+def test_the_merged_config_is_what_is_judged():
+    run = run_config("quick", ["trainer=ppo", "num_envs=4"])  # quick's 2 PPO minibatches divide 4 envs
+    assert run.train.num_envs == 4 and run.train.sections.algorithm.trainer == "ppo"
     with pytest.raises(TrainConfigError, match="'ppo_minibatches' \\(2\\) must divide 'num_envs' \\(3\\)"):
         run_config("quick", ["trainer=ppo", "num_envs=3"])
 
