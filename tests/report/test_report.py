@@ -69,6 +69,8 @@ def test_the_report_pipeline_end_to_end(tiny) -> None:
     assert mt["evaluated"] == len(mt["episodes"]) > 0
     report = json.loads((out / "report.json").read_text())
     assert [t["key"] for t in report["tables"]] == ["table11"]
+    # the embeddings by file name: the report is read on other machines (the run's config keeps the path)
+    assert report["info"]["embeddings"] == "classes.300d.txt" and "`classes.300d.txt`" in (out / "report.md").read_text()
     target = mt["episodes"][0]["target"]
     row = next(r for r in report["tables"][0]["rows"] if r["label"] == target and r["source"] == "ours")
     assert row["cells"][0]["values"] == pytest.approx([100 * summarize(

@@ -298,7 +298,9 @@ def write_report(run: BudgetRun, t0: float | None = None) -> ReportResult:
     claims = check_claims(evals)
     info = {"date": time.strftime("%Y-%m-%d %H:%M"), "seconds": time.perf_counter() - t0, "hardware": hardware(),
             "platform": platform_record(), "claims": claims, "coverage": [coverage(k, 2000) for k in (3, 5)],
-            "fingerprints": run.fingerprints, "phases": phases, "embeddings": run.embeddings,
+            "fingerprints": run.fingerprints, "phases": phases,
+            # the file by name: a report is read elsewhere, and the runs' own config keeps the path they used
+            "embeddings": run.embeddings and Path(run.embeddings).name,
             "left_out": run.left_out, "curves": curves, "curve_levels": levels,
             "runs": runs, "train_minutes": sum(r["seconds"] for r in runs) / 60.0}
     text = render(budget, out, tables, figs, missing, failures, info, short)
