@@ -30,19 +30,22 @@ class AddedSensors:
 
     def begin(self, rows: np.ndarray | Sequence[int]) -> None:
         """Episodes start in ``rows``: no action led to their first observation."""
-        self.last_action[rows] = NO_ACTION
+        if self.sensors:
+            self.last_action[rows] = NO_ACTION
 
     def acted(self, rows: np.ndarray | slice, actions: np.ndarray) -> None:
-        """The envs of ``rows`` took ``actions``."""
-        self.last_action[rows] = actions
+        """The envs of ``rows`` took ``actions`` (nothing to keep without sensors: the env's step stays as it was)."""
+        if self.sensors:
+            self.last_action[rows] = actions
 
     def observe(self, rows: np.ndarray | slice, moved: np.ndarray, pose: np.ndarray, steps: np.ndarray
                 ) -> dict[str, np.ndarray]:
-        """Every added sensor's ``(B, *shape)`` values for the envs of ``rows``."""
+        """Every added sensor's ``(B, *shape)`` values for the envs of ``rows``: ``moved`` and ``pose`` are those
+        rows', ``steps`` every env's step count."""
         if not self.sensors:
             return {}
         view = StepView(action=self.last_action[rows].copy(), moved=np.asarray(moved, bool),
-                        pose=np.asarray(pose, np.float32), steps=np.asarray(steps, np.int64))
+                        pose=np.asarray(pose, np.float32), steps=np.asarray(steps[rows], np.int64))
         b = len(view.action)
         out = {}
         for s in self.sensors:

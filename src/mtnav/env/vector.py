@@ -371,7 +371,7 @@ class VectorObjectNavEnv(EpisodeBook, VectorEnv):
         obs.update(self.memory.arrays(rows))
         if self._embeddings is not None:
             obs["target_embedding"] = self._embeddings[tgt]
-        obs.update(self.added.observe(rows, last_ok, obs["pose"], self.t[rows]))
+        obs.update(self.added.observe(rows, last_ok, obs["pose"], self.t))
         return obs
 
     def _blank_inactive(self, obs: dict[str, np.ndarray]) -> dict[str, np.ndarray]:
