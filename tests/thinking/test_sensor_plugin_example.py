@@ -67,7 +67,8 @@ def test_a_model_reading_the_new_input_trains_and_evaluates(site, test_dataset, 
     results = json.loads(out.read_text())
     assert results["evaluated"] > 0 and 0.0 <= results["summary"]["success"] <= 1.0
     summary = site.run("mtnav", "model", "summary", "mt", THINKINGS, "size=small", cwd=tmp_path)
-    assert "thinking/momentum" in summary
+    assert "thinking/momentum" in summary and "last_action (momentum)" in summary  # what it reads, and who
+    assert json.loads(summary.strip().splitlines()[-1])["sensors"] == ["last_action"]
 
 
 def test_no_file_under_src_names_the_plugin():

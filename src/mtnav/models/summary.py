@@ -94,6 +94,7 @@ def model_summary(preset: str, overrides: Iterable[str] | Mapping[str, Any] = ()
         "mtc": cfg.mtc,
         "rma": cfg.rma,
         "reward_terms": list(cfg.reward_terms()),
+        "sensors": list(cfg.sensors()),  # the inputs its thinkings add to the env's (mtnav.contracts.sensors)
         "zero_shot": cfg.zero_shot,
         "parameters": total,
         "parts": parts,
