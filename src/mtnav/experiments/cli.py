@@ -26,6 +26,10 @@ def register(sub: argparse._SubParsersAction) -> None:
     tr.add_argument("--out", default=None, metavar="DIR", help="report folder (default: reports/PRESET)")
     tr.add_argument("--embeddings", default=None, metavar="GLOVE|minilm",
                     help="class embeddings (zero-shot experiments)")
+    tr.add_argument("--free-cells", default=None, metavar="FILE",
+                    help="JSON {scene: [[x, z], ...]} of RoboTHOR cells known to be free (e.g. your RoboTHOR "
+                         "episodes' cells): its interior walls are rebuilt from them (as by mtnav data build "
+                         "--free-cells), in the dataset folder's _walls twin; without it RoboTHOR has no interior walls")
     tr.set_defaults(func=run_train)
 
 
@@ -68,7 +72,7 @@ def run_train(args: argparse.Namespace) -> int:
     from mtnav.experiments.spec import load_budget
     from mtnav.experiments.schedule import prepare_datasets
 
-    budget = load_budget(args.budget)
+    budget = load_budget(args.budget).with_free_cells(args.free_cells)
     out = Path(args.out) if args.out else Path("reports") / budget.name
     if int(os.environ.get("WORLD_SIZE", "1")) > 1:  # under torchrun the ranks must not build side by side
         for name, spec in budget.datasets.items():
@@ -77,6 +81,7 @@ def run_train(args: argparse.Namespace) -> int:
                                         f"e.g. `mtnav data build --out {spec.folder(out)}`")
     else:
         prepare_datasets(budget, out)
-    res = run_job(args.name, args.seed, budget.source, str(out), record=args.name == budget.figure_experiment, embeddings=args.embeddings)
+    res = run_job(args.name, args.seed, budget.source, str(out), record=args.name == budget.figure_experiment, embeddings=args.embeddings,
+                  free_cells=args.free_cells)
     print(f"{args.name} seed {args.seed}: {res['action']}" + (f"; results {res['eval']}" if "eval" in res else ""))
     return 0

@@ -209,10 +209,11 @@ def _eval_current(path: Path, key: dict[str, Any]) -> bool:
 
 
 def run_job(experiment: str, seed: int, budget_name: str, out: str, allow_train: bool = True, threads: int = 0,
-            record: bool = False, embeddings: str | None = None) -> dict[str, Any]:
+            record: bool = False, embeddings: str | None = None, free_cells: str | None = None) -> dict[str, Any]:
     """Train (or reuse/resume) and evaluate one (experiment, seed); returns what was done and where it lies.
 
-    A top-level function of plain arguments, so a report can run jobs in worker processes.
+    A top-level function of plain arguments, so a report can run jobs in worker processes (``free_cells``: the
+    budget's RoboTHOR walls, :meth:`~mtnav.experiments.spec.Budget.with_free_cells`).
     """
     import torch
 
@@ -223,7 +224,8 @@ def run_job(experiment: str, seed: int, budget_name: str, out: str, allow_train:
         torch.set_num_threads(threads)
     rank0 = int(os.environ.get("RANK", "0")) == 0
     t0 = time.perf_counter()
-    out_dir, budget, exp, job = Path(out), load_budget(budget_name), load_experiment(experiment), Job(experiment, seed)
+    out_dir, exp, job = Path(out), load_experiment(experiment), Job(experiment, seed)
+    budget = load_budget(budget_name).with_free_cells(free_cells)
     data = budget.datasets[exp.dataset].folder(out_dir)
     fingerprint = dataset_fingerprint(data)
     with contextlib.ExitStack() as stack:

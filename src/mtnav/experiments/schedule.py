@@ -60,7 +60,8 @@ def prepare_datasets(budget: Budget, out: Path) -> dict[str, Path]:
     for name in sorted(used):
         spec = budget.datasets[name]
         folder = spec.folder(out)
-        report = build_dataset(folder, BuildOptions(scenes=list(spec.scenes) if spec.scenes else None))
+        report = build_dataset(folder, BuildOptions(scenes=list(spec.scenes) if spec.scenes else None,
+                                                    free_cells=Path(spec.free_cells) if spec.free_cells else None))
         log.info(f"dataset {name}: {folder} ({report.summary().splitlines()[0]})")
         folders[name] = folder
     return folders
@@ -110,7 +111,7 @@ def run_jobs(budget: Budget, out: Path, todo: list[tuple[Job, str]], jobs: int, 
     disk, which every later job would meet too, stops them all: the jobs already done are kept)."""
     threads = _threads(jobs)
     args = [(job.experiment, job.seed, budget.source, str(out), allow_train, threads, _records_figure(budget, job),
-             embeddings) for job, _ in todo]
+             embeddings, budget.free_cells) for job, _ in todo]
     done: list[dict[str, Any]] = []
     failures: list[str] = []
     t0 = time.perf_counter()
@@ -149,16 +150,22 @@ def run_jobs(budget: Budget, out: Path, todo: list[tuple[Job, str]], jobs: int, 
 
 
 def run_budget(preset: str, out: str | Path | None = None, jobs: int | None = None, allow_train: bool = True,
-               only: Sequence[str] | None = None, embeddings: str | None = None, partial: bool = False) -> BudgetRun:
+               only: Sequence[str] | None = None, embeddings: str | None = None, partial: bool = False,
+               free_cells: str | Path | None = None) -> BudgetRun:
     """Build the data of report preset ``preset`` and run (or reuse) every job it needs under ``out``.
 
     ``out`` defaults to ``reports/<preset>``; ``only`` restricts the jobs to some experiments; ``embeddings`` (a
     GloVe ``.txt``/``.hdf5`` file or ``minilm``) are the zero-shot experiments' class embeddings: without them (and
-    without the ``minilm`` package) those experiments are left out, and said so.
+    without the ``minilm`` package) those experiments are left out, and said so. ``free_cells`` (RoboTHOR cells
+    known to be free) rebuilds RoboTHOR's interior walls (:meth:`Budget.with_free_cells`); without it RoboTHOR is
+    built without them, and the report says so.
     """
     from mtnav.offline.manifest import dataset_fingerprint
 
-    budget = load_budget(preset)
+    if free_cells is not None and not Path(free_cells).is_file():
+        raise ExperimentError(f"--free-cells {free_cells}: no such file (JSON {{scene: [[x, z], ...]}} of RoboTHOR "
+                              "cells known to be free)")
+    budget = load_budget(preset).with_free_cells(free_cells)
     out = Path(out) if out is not None else Path("reports") / budget.name
     only = list(only or [])
     unknown = [e for e in only if e not in budget.experiments]

@@ -12,7 +12,7 @@ adds an experiment or a budget by writing one file. Unknown keys and wrong types
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from importlib import resources
 from pathlib import Path
 from typing import Any
@@ -58,6 +58,9 @@ class Experiment:
         return bool(preset_config(self.model, as_items(self.model_overrides)).zero_shot)
 
 
+WALLS_SUFFIX = "_walls"  # the folder of a RoboTHOR dataset built with its interior walls
+
+
 @dataclass(frozen=True)
 class DatasetSpec:
     """A dataset a budget uses: its folder (``{out}`` = the report folder), scenes to build, what is evaluated."""
@@ -69,9 +72,19 @@ class DatasetSpec:
     episodes: int | None  # first N of each room type's list; None = all
     lists: str | None = None  # a folder of the field's released lists to evaluate instead of the dataset's own
     selection_overlap: str | None = None  # why a budget reports on the split its checkpoints are chosen on
+    free_cells: str | None = None  # RoboTHOR cells known to be free, its interior walls rebuilt from them
 
     def folder(self, out: Path) -> Path:
         return Path(self.path.replace("{out}", str(out)))
+
+    @property
+    def has_robothor(self) -> bool:
+        """Whether the dataset builds RoboTHOR scenes (whose interior walls need known-free cells)."""
+        from mtnav.constants import ROBOTHOR_TRAIN, ROBOTHOR_VAL
+        from mtnav.offline.build_options import SCENE_GROUPS
+
+        robothor = set(ROBOTHOR_TRAIN + ROBOTHOR_VAL)
+        return any(n in robothor for s in self.scenes or () for n in SCENE_GROUPS.get(s, (s,)))
 
 
 def check_selection(path: Path, exp: Experiment, ds: DatasetSpec) -> None:
@@ -111,6 +124,20 @@ class Budget:
     plan_steps: dict[str, int] = field(default_factory=dict)
     plan_rates: dict[str, float] = field(default_factory=dict)
     source: str = ""
+
+    @property
+    def free_cells(self) -> str | None:
+        """The known-free cells file RoboTHOR's walls are rebuilt from (None: built without interior walls)."""
+        return next((d.free_cells for d in self.datasets.values() if d.free_cells), None)
+
+    def with_free_cells(self, free_cells: str | Path | None) -> "Budget":
+        """This budget with RoboTHOR's interior walls rebuilt from ``free_cells`` (``mtnav data build
+        --free-cells``): each dataset with RoboTHOR scenes moves to its folder's ``_walls`` twin, so the wall-less
+        one is neither refused nor overwritten; runs trained on either are told apart by the dataset fingerprint."""
+        if free_cells is None:
+            return self
+        return replace(self, datasets={n: replace(d, path=d.path + WALLS_SUFFIX, free_cells=str(free_cells))
+                                       if d.has_robothor else d for n, d in self.datasets.items()})
 
     def seeds_of(self, experiment: str) -> tuple[int, ...]:
         if experiment in self.first_seed_only:

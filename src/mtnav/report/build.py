@@ -184,6 +184,20 @@ def write_figures(budget: Budget, out: Path, tables: list[Table], data: dict[str
     return written
 
 
+def dataset_grids(folder: Path) -> str:
+    """Where a dataset's cells came from, and whether RoboTHOR's interior walls are in it (a reader must know:
+    without them paths and sight cross walls)."""
+    from mtnav.offline.grid_info import grid_sources, summarize_sources
+
+    records = grid_sources(folder)
+    text = summarize_sources(records)
+    walls = [r.get("walls") is not None for r in records.values() if "note" in r or "walls" in r]
+    if walls and not all(walls):
+        text += (f"; **{walls.count(False)} RoboTHOR scenes without interior walls** (no --free-cells): paths and "
+                 "sight cross them")
+    return text
+
+
 def render(budget: Budget, out: Path, tables: list[Table], figures_written: list[Path], missing: list[str],
            failures: list[str], info: dict[str, Any], short: Sequence[str] = ()) -> str:
     lines = [f"# mtnav report `{budget.name}`", "", f"_{budget.description}_", "",
@@ -223,8 +237,9 @@ def render(budget: Budget, out: Path, tables: list[Table], figures_written: list
     lines += [f"- {e}: also {json.dumps(opts)}" for e, opts in budget.experiment_options.items()]
     for name, ds in budget.datasets.items():
         per = "all" if ds.episodes is None else f"the first {ds.episodes}"
-        lines.append(f"- {name}: `{ds.folder(out)}` (fingerprint {info['fingerprints'].get(name, '-')}), evaluated "
-                     f"on {ds.split}, {per} episodes of each room type's list")
+        lines.append(f"- {name}: `{ds.folder(out)}` (fingerprint {info['fingerprints'].get(name, '-')}; "
+                     f"{info.get('grids', {}).get(name, 'grids: -')}), evaluated on {ds.split}, {per} episodes of "
+                     "each room type's list")
     if info.get("embeddings"):
         lines.append(f"- zero-shot class embeddings: `{info['embeddings']}`")
     lines += [f"- experiments: {', '.join(budget.experiments)} (files in `mtnav experiment list`)", ""]
@@ -251,12 +266,12 @@ def render(budget: Budget, out: Path, tables: list[Table], figures_written: list
 
 
 def make_report(preset: str, out: str | Path | None = None, jobs: int | None = None, allow_train: bool = True,
-                only: Sequence[str] | None = None, embeddings: str | None = None, partial: bool = False
-                ) -> ReportResult:
+                only: Sequence[str] | None = None, embeddings: str | None = None, partial: bool = False,
+                free_cells: str | Path | None = None) -> ReportResult:
     """Run what report preset ``preset`` needs (:func:`~mtnav.experiments.schedule.run_budget`, whose arguments
     these are) and write its report under ``out`` (default ``reports/<preset>``)."""
     t0 = time.perf_counter()
-    return write_report(run_budget(preset, out, jobs, allow_train, only, embeddings, partial), t0)
+    return write_report(run_budget(preset, out, jobs, allow_train, only, embeddings, partial, free_cells), t0)
 
 
 def write_report(run: BudgetRun, t0: float | None = None) -> ReportResult:
@@ -298,7 +313,8 @@ def write_report(run: BudgetRun, t0: float | None = None) -> ReportResult:
     claims = check_claims(evals)
     info = {"date": time.strftime("%Y-%m-%d %H:%M"), "seconds": time.perf_counter() - t0, "hardware": hardware(),
             "platform": platform_record(), "claims": claims, "coverage": [coverage(k, 2000) for k in (3, 5)],
-            "fingerprints": run.fingerprints, "phases": phases,
+            "fingerprints": run.fingerprints, "grids": {n: dataset_grids(p) for n, p in run.data.items()},
+            "phases": phases,
             # the file by name: a report is read elsewhere, and the runs' own config keeps the path they used
             "embeddings": run.embeddings and Path(run.embeddings).name,
             "left_out": run.left_out, "curves": curves, "curve_levels": levels,

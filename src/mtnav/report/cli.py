@@ -21,6 +21,10 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--embeddings", default=None, metavar="GLOVE|minilm",
                    help="class embeddings for the zero-shot experiments (a GloVe .txt/.hdf5 file, or minilm); "
                         "without them Tables 4 and 9 are left out")
+    p.add_argument("--free-cells", default=None, metavar="FILE",
+                   help="JSON {scene: [[x, z], ...]} of RoboTHOR cells known to be free (e.g. your RoboTHOR "
+                        "episodes' cells): its interior walls are rebuilt from them (as by mtnav data build "
+                        "--free-cells), in the dataset folder's _walls twin; without it RoboTHOR has no interior walls")
     p.add_argument("--partial", action="store_true",
                    help="write the report from the runs that have finished (evaluating them if needed); train "
                         "nothing and list the rest as missing (a report built over several sittings)")
@@ -35,7 +39,7 @@ def run(args: argparse.Namespace) -> int:
     from mtnav.report.build import make_report
 
     result = make_report(args.preset, args.out, jobs=args.jobs, allow_train=not args.no_train, only=args.only,
-                         embeddings=args.embeddings, partial=args.partial)
+                         embeddings=args.embeddings, partial=args.partial, free_cells=args.free_cells)
     state = "complete" if result.complete else "PARTIAL"
     print(f"report {state}: {result.markdown} ({result.seconds / 60:.1f} min)")
     for f in result.failures:
