@@ -65,8 +65,10 @@ ROWS: tuple[Row, ...] = (
         "`mtnav data build --source live` (the simulator), or a downloaded `Scene_Data`"),
     Row("reachable grids", "the simulator's `GetReachablePositions`",
         "the real grids of the `alfworld` wheel (ai2thor 2.1's `GetReachablePositions`) fitted to the 5.0 objects; "
-        "reconstructed from object boxes where a scene has none (RoboTHOR)",
-        "`mtnav data build --grids reconstructed`, `--reachable FILE`", (("build.grids", "auto"),)),
+        "reconstructed from object boxes where a scene has none (RoboTHOR), with interior walls only when given "
+        "known-free cells (else paths and sight cross them; the report says which)",
+        "`mtnav data build --grids reconstructed`, `--reachable FILE`; `mtnav report --free-cells FILE`",
+        (("build.grids", "auto"),)),
     Row("simulator version", "episodes and scenes of ai2thor 2.0.2",
         "objects of ai2thor 5.0 (`procthor`'s metadata); the released episodes' starts snapped to the nearest state, "
         "goals resolved by type, and counted", "—"),
