@@ -49,7 +49,7 @@ def test_free_cells_move_only_the_robothor_dataset_to_its_walls_twin(budget_file
 
 
 def test_a_report_builds_robothor_with_walls_and_says_which_world_it_used(budget_file: Path, tmp_path: Path,
-                                                                          shared_thor: Path) -> None:
+                                                                          shared_thor: Path, caplog) -> None:
     free = shared_thor / "reachable" / "robothor.json"
     out = tmp_path / "out"
     walled = load_budget(str(budget_file)).with_free_cells(free)
@@ -57,7 +57,9 @@ def test_a_report_builds_robothor_with_walls_and_says_which_world_it_used(budget
     assert folders["robothor"] == out / ("robothor" + WALLS_SUFFIX)
     text = dataset_grids(folders["robothor"])
     assert text == "grids: 5 reconstructed+walls:robothor.json"  # every variant walled, none flagged
+    assert "without interior walls" not in caplog.text
     folders = schedule.prepare_datasets(load_budget(str(budget_file)), out)  # the wall-less one, beside it
+    assert "dataset robothor: RoboTHOR without interior walls" in caplog.text  # said while building, too
     assert folders["robothor"] == out / "robothor" and (out / ("robothor" + WALLS_SUFFIX)).is_dir()
     assert "5 RoboTHOR scenes without interior walls" in dataset_grids(folders["robothor"])
     assert "without interior walls" not in dataset_grids(folders["ithor"])  # iTHOR's cells are the real ones

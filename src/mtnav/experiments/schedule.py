@@ -63,6 +63,9 @@ def prepare_datasets(budget: Budget, out: Path) -> dict[str, Path]:
         report = build_dataset(folder, BuildOptions(scenes=list(spec.scenes) if spec.scenes else None,
                                                     free_cells=Path(spec.free_cells) if spec.free_cells else None))
         log.info(f"dataset {name}: {folder} ({report.summary().splitlines()[0]})")
+        if spec.has_robothor and not spec.free_cells:
+            log.warning(f"dataset {name}: RoboTHOR without interior walls (no --free-cells): its agents walk and "
+                        "see through them")
         folders[name] = folder
     return folders
 
