@@ -11,9 +11,19 @@ ROOT = Path(__file__).resolve().parents[2]
 
 
 def test_the_layer_contracts_hold():
+    import logging
+
     from importlinter.cli import lint_imports
 
-    assert lint_imports(config_filename=str(ROOT / "pyproject.toml"), no_cache=True) == 0
+    # import-linter configures logging with disable_existing_loggers: every mtnav logger made so far would go
+    # silent for the rest of the test process (and the tests that read its notices fail by test order)
+    enabled = [lg for lg in logging.root.manager.loggerDict.values()
+               if isinstance(lg, logging.Logger) and not lg.disabled]
+    try:
+        assert lint_imports(config_filename=str(ROOT / "pyproject.toml"), no_cache=True) == 0
+    finally:
+        for lg in enabled:
+            lg.disabled = False
 
 
 def test_no_module_imports_itself_through_others():

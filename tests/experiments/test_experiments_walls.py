@@ -12,6 +12,7 @@ from mtnav.experiments import schedule
 from mtnav.experiments.runner import train_config_for
 from mtnav.experiments.spec import WALLS_SUFFIX, ExperimentError, load_budget, load_experiment
 from mtnav.report.build import dataset_grids
+from mtnav.testing.logs import captured_log
 
 APARTMENT = [f"FloorPlan_Val1_{i}" for i in range(1, 6)]  # the five variants share their walls
 
@@ -49,17 +50,19 @@ def test_free_cells_move_only_the_robothor_dataset_to_its_walls_twin(budget_file
 
 
 def test_a_report_builds_robothor_with_walls_and_says_which_world_it_used(budget_file: Path, tmp_path: Path,
-                                                                          shared_thor: Path, caplog) -> None:
+                                                                          shared_thor: Path) -> None:
     free = shared_thor / "reachable" / "robothor.json"
     out = tmp_path / "out"
     walled = load_budget(str(budget_file)).with_free_cells(free)
-    folders = schedule.prepare_datasets(walled, out)
+    with captured_log() as said:
+        folders = schedule.prepare_datasets(walled, out)
     assert folders["robothor"] == out / ("robothor" + WALLS_SUFFIX)
     text = dataset_grids(folders["robothor"])
     assert text == "grids: 5 reconstructed+walls:robothor.json"  # every variant walled, none flagged
-    assert "without interior walls" not in caplog.text
-    folders = schedule.prepare_datasets(load_budget(str(budget_file)), out)  # the wall-less one, beside it
-    assert "dataset robothor: RoboTHOR without interior walls" in caplog.text  # said while building, too
+    assert not any("without interior walls" in line for line in said)
+    with captured_log() as said:
+        folders = schedule.prepare_datasets(load_budget(str(budget_file)), out)  # the wall-less one, beside it
+    assert any(line.startswith("dataset robothor: RoboTHOR without interior walls") for line in said), said
     assert folders["robothor"] == out / "robothor" and (out / ("robothor" + WALLS_SUFFIX)).is_dir()
     assert "5 RoboTHOR scenes without interior walls" in dataset_grids(folders["robothor"])
     assert "without interior walls" not in dataset_grids(folders["ithor"])  # iTHOR's cells are the real ones
