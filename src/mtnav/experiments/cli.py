@@ -29,7 +29,8 @@ def register(sub: argparse._SubParsersAction) -> None:
     tr.add_argument("--free-cells", default=None, metavar="FILE",
                     help="JSON {scene: [[x, z], ...]} of RoboTHOR cells known to be free (e.g. your RoboTHOR "
                          "episodes' cells): its interior walls are rebuilt from them (as by mtnav data build "
-                         "--free-cells), in the dataset folder's _walls twin; without it RoboTHOR has no interior walls")
+                         "--free-cells), in the dataset folder's _walls twin; without it RoboTHOR has no interior "
+                         "walls")
     tr.set_defaults(func=run_train)
 
 
@@ -81,7 +82,7 @@ def run_train(args: argparse.Namespace) -> int:
                                         f"e.g. `mtnav data build --out {spec.folder(out)}`")
     else:
         prepare_datasets(budget, out)
-    res = run_job(args.name, args.seed, budget.source, str(out), record=args.name == budget.figure_experiment, embeddings=args.embeddings,
-                  free_cells=args.free_cells)
+    res = run_job(args.name, args.seed, budget.source, str(out), record=args.name == budget.figure_experiment,
+                  embeddings=args.embeddings, free_cells=args.free_cells)
     print(f"{args.name} seed {args.seed}: {res['action']}" + (f"; results {res['eval']}" if "eval" in res else ""))
     return 0
