@@ -41,6 +41,8 @@ def register(sub: argparse._SubParsersAction) -> None:
                    "(default budget)")
     p.add_argument("--runs", default=None, metavar="OUT",
                    help="rows only: a report folder; each row starts from its runs/ROW/seed0 best checkpoint")
+    p.add_argument("--embeddings", default=None, metavar="GLOVE|minilm",
+                   help="rows only: the class embeddings of zero-shot rows (mt_zs_18_4, mt_zs_14_8), as `mtnav report`")
     p.add_argument("options", nargs="*", metavar="key=value",
                    help="train and rows: training options for the batched trainer, e.g. precision=fp32 num_envs=64")
     p.set_defaults(func=run)

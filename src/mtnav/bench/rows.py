@@ -26,20 +26,23 @@ DEFAULT_ROWS = ("baseline", "it_st", "mt", "doa")
 WARMUP_UPDATES = 20
 
 
-def _trainer_config(row: str, budget_name: str, data: str | None, options: list[str]) -> Any:
-    """The row's training config under the budget, on one thread, never ending, writing nothing."""
+def _trainer_config(row: str, budget_name: str, data: str | None, options: list[str],
+                    embeddings: str | None = None) -> Any:
+    """The row's training config under the budget, on one thread, never ending, writing nothing.
+
+    ``embeddings`` (a GloVe file or ``minilm``) is what a zero-shot row needs, as ``mtnav report --embeddings``."""
     from mtnav.experiments.runner import train_config_for
     from mtnav.experiments.spec import load_budget, load_experiment
     from mtnav.config.train import with_items
 
     budget, exp = load_budget(budget_name), load_experiment(row)
-    cfg = train_config_for(exp, budget, 0, Path("."), threads=1)
+    cfg = train_config_for(exp, budget, 0, Path("."), threads=1, embeddings=embeddings)
     items = ["total_steps=1000000000", "val_interval=0", "ckpt_interval=0", *options]
     return with_items(cfg, [f"data={data}", *items] if data else items)
 
 
 def _job(row: str, budget: str, data: str | None, options: list[str], checkpoint: str | None, seconds: float,
-         start: Any, results: Any, owner: int) -> None:
+         start: Any, results: Any, owner: int, embeddings: str | None = None) -> None:
     """One side-by-side job (a spawned process): warm up, wait for the others, then time a window."""
     import torch
 
@@ -47,7 +50,7 @@ def _job(row: str, budget: str, data: str | None, options: list[str], checkpoint
     from mtnav.train.batched import BatchedTrainer
 
     die_with_parent(owner)
-    cfg = _trainer_config(row, budget, data, options)
+    cfg = _trainer_config(row, budget, data, options, embeddings)
     trainer = BatchedTrainer(cfg)
     if checkpoint:
         payload = torch.load(checkpoint, map_location="cpu", weights_only=True)
@@ -83,12 +86,12 @@ def _job(row: str, budget: str, data: str | None, options: list[str], checkpoint
 
 
 def bench_row(row: str, budget: str, data: str | None, options: list[str], checkpoint: str | None, jobs: int,
-              seconds: float) -> dict[str, Any]:
+              seconds: float, embeddings: str | None = None) -> dict[str, Any]:
     """``jobs`` one-thread runs of ``row`` side by side: their summed rate, each job's, and the mean shares."""
     ctx = mp.get_context("spawn")
     start, results = ctx.Barrier(jobs), ctx.Queue()
     procs = [ctx.Process(target=_job, args=(row, budget, data, options, checkpoint, seconds, start, results,
-                                            os.getpid())) for _ in range(jobs)]
+                                            os.getpid(), embeddings)) for _ in range(jobs)]
     for p in procs:
         p.start()
     got: list[dict[str, Any]] = []
@@ -132,11 +135,12 @@ def bench_rows_cli(args: argparse.Namespace) -> dict[str, Any]:
         raise OptionError(f"--jobs must be >= 1, got {jobs}")
     data = getattr(args, "data", None)
     options = list(getattr(args, "options", None) or [])
+    embeddings = getattr(args, "embeddings", None)
     out: dict[str, Any] = {"jobs": jobs, "budget": budget, "seconds": seconds, "cpu_count": os.cpu_count()}
     print(f"bench rows: each row's model as {jobs} one-thread run(s) side by side ({budget} budget), "
           f"{seconds:.0f} s windows, {'trained policies from ' + str(runs) if runs else 'fresh policies'}")
     for row in rows:
-        figures = bench_row(row, budget, data, options, _checkpoint_of(runs, row), jobs, seconds)
+        figures = bench_row(row, budget, data, options, _checkpoint_of(runs, row), jobs, seconds, embeddings)
         out.update({f"{row}_{k}": v for k, v in figures.items()})
         split = ", ".join(f"{k[6:]} {100 * v:.0f} %" for k, v in figures.items() if k.startswith("share_"))
         print(f"  {row:10s} {figures['steps_per_s']:9,.0f} env steps/s summed "
