@@ -58,6 +58,18 @@ def shared_thor() -> Path:
 
 
 @pytest.fixture(scope="session")
+def glove(tmp_path_factory) -> Path:
+    """A GloVe text file with a 300-d vector for each class name (random, seeded): enough to build MT-ZS."""
+    from mtnav.constants import TARGET_CLASSES
+
+    path = tmp_path_factory.mktemp("glove") / "classes.300d.txt"
+    rng = np.random.default_rng(0)
+    path.write_text("".join(f"{c} " + " ".join(f"{v:.4f}" for v in rng.normal(size=300)) + "\n"
+                            for c in TARGET_CLASSES))
+    return path
+
+
+@pytest.fixture(scope="session")
 def test_dataset(tmp_path_factory) -> Path:
     """The 4-scene dataset built from the real iTHOR layouts (thor source, reconstructed grids), once per run."""
     from mtnav.testing.datasets import build_test_dataset

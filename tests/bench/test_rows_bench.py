@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import numpy as np
 import pytest
 import torch
 
@@ -40,16 +39,11 @@ def test_a_checkpoint_of_another_model_stops_the_bench(test_dataset, tmp_path):
         bench_row("baseline", "budget", str(test_dataset), TINY, str(path), 1, 0.2)
 
 
-def test_a_zero_shot_row_needs_the_embeddings_and_trains_with_them(test_dataset, tmp_path):
-    from mtnav.constants import TARGET_CLASSES
+def test_a_zero_shot_row_needs_the_embeddings_and_trains_with_them(test_dataset, glove):
     from mtnav.experiments.spec import ExperimentError
 
     with pytest.raises(ExperimentError, match="mt_zs_18_4.*--embeddings"):
         _trainer_config("mt_zs_18_4", "budget", str(test_dataset), TINY)
-    glove = tmp_path / "classes.300d.txt"
-    rng = np.random.default_rng(0)
-    glove.write_text("".join(f"{c} " + " ".join(f"{v:.4f}" for v in rng.normal(size=300)) + "\n"
-                             for c in TARGET_CLASSES))
     cfg = _trainer_config("mt_zs_18_4", "budget", str(test_dataset), TINY, str(glove))
     assert cfg.model_config().embeddings == str(glove.resolve()) and cfg.model_config().zs_split == "18/4"
     out = bench_row("mt_zs_18_4", "budget", str(test_dataset), TINY, None, 1, 0.5, str(glove))

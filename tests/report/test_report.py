@@ -12,11 +12,9 @@ import json
 import shutil
 from pathlib import Path
 
-import numpy as np
 import pytest
 import torch
 
-from mtnav.constants import TARGET_CLASSES
 from mtnav.contracts import unseen_classes
 from mtnav.env.aggregate import summarize
 from mtnav.experiments.runner import MissingRunError
@@ -35,16 +33,6 @@ def report_log():
     from mtnav.testing.logs import captured_log
 
     return captured_log()
-
-
-@pytest.fixture(scope="session")
-def glove(tmp_path_factory):
-    """A GloVe text file with a 300-d vector for each class name (random, seeded): enough to build MT-ZS."""
-    path = tmp_path_factory.mktemp("glove") / "classes.300d.txt"
-    rng = np.random.default_rng(0)
-    path.write_text("".join(f"{c} " + " ".join(f"{v:.4f}" for v in rng.normal(size=300)) + "\n"
-                            for c in TARGET_CLASSES))
-    return path
 
 
 @pytest.fixture(scope="session")
