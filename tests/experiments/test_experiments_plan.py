@@ -7,7 +7,7 @@ from pathlib import Path
 
 import pytest
 
-from mtnav.experiments.plan import plan, plan_text
+from mtnav.experiments.plan import machine_factor, plan, plan_text
 from mtnav.experiments.runner import Job, length_config, run_dir, stopped_short
 from mtnav.experiments.spec import ExperimentError, load_budget
 
@@ -59,14 +59,32 @@ def test_the_plan_counts_what_is_left_at_the_measured_rate(tmp_path):
     assert rows["mt", 1].expected_steps == 1_750_000  # where the finished seed stopped, not the budget's 2M
     assert rows["mt", 1].seconds == pytest.approx(1_250_000 / 2000)
     assert rows["mt", 2].worst_seconds == pytest.approx(4_000_000 / 2000)
-    assert rows["baseline", 0].rate == 2500 and rows["baseline", 0].max_steps == 3_000_000
-    assert rows["baseline", 0].seconds == pytest.approx(1_500_000 / 2500)
+    # this machine ran mt at twice the budget's 1,000/s, so the unmeasured baseline plans at 2 x 2,500
+    assert rows["baseline", 0].rate == 5000 and rows["baseline", 0].rate_source == "budget x 2.00"
+    assert rows["baseline", 0].max_steps == 3_000_000
+    assert rows["baseline", 0].seconds == pytest.approx(1_500_000 / 5000)
     text = plan_text(budget, list(rows.values()), jobs=2)
-    # left: mt 1.25M + 1.75M, baseline 2 x 1.5M = 6.0M steps; (625 + 875 + 2 x 600) s / 2 jobs = 0.375 h
+    # left: mt 1.25M + 1.75M, baseline 2 x 1.5M = 6.0M steps; (625 + 875 + 2 x 300) s / 2 jobs = 0.29 h
     assert "8 runs, 1 done, 1 partial, 0 to extend, 3 to train" in text
-    assert "expected: 6.0M env steps, about 0.4 h" in text
-    # worst: mt 3.5M + 4M at 2,000/s, baseline 2 x 3M at 2,500/s: (1750 + 2000 + 2400) s / 2 = 0.85 h
-    assert "worst case (every run to its maximum): 13.5M steps, 0.9 h" in text
+    assert "expected: 6.0M env steps, about 0.3 h" in text
+    # worst: mt 3.5M + 4M at 2,000/s, baseline 2 x 3M at 5,000/s: (1750 + 2000 + 1200) s / 2 = 0.69 h
+    assert "worst case (every run to its maximum): 13.5M steps, 0.7 h" in text
+    assert "the budget's x 2.00" in text
+
+
+def test_unmeasured_rates_scale_by_the_median_of_this_machines_ratios(tmp_path):
+    budget = _budget(tmp_path, BUDGET.replace("[random, baseline, mt]", "[random, baseline, it_st, doa, mt]"))
+    out = tmp_path / "out"
+    assert machine_factor(budget, out) is None  # nothing finished: the budget's rates as they are
+    assert {r.rate_source for r in plan(budget, out) if r.state == "missing"} == {"budget"}
+    _fake_run(run_dir(out, Job("baseline", 0)), steps=1_500_000, seconds=1200.0)  # 1,250/s: 0.5 x its 2,500
+    _fake_run(run_dir(out, Job("it_st", 0)), steps=2_000_000, seconds=2500.0)  # 800/s: 0.8 x the default 1,000
+    _fake_run(run_dir(out, Job("mt", 0)), steps=2_000_000, seconds=1000.0)  # 2,000/s: 2.0 x
+    assert machine_factor(budget, out) == pytest.approx(0.8)  # the median of 0.5, 0.8, 2.0; the mean would be 1.1
+    rows = {(r.job.experiment, r.job.seed): r for r in plan(budget, out)}
+    assert rows["doa", 0].rate == pytest.approx(800.0) and rows["doa", 0].rate_source == "budget x 0.80"
+    assert rows["it_st", 1].rate == pytest.approx(800.0) and rows["it_st", 1].rate_source == "measured"
+    assert rows["mt", 1].rate == pytest.approx(2000.0)  # its own measurement, not the factor
 
 
 def _stopped(steps: int, reason: str, curve: list[tuple[int, float]] = ()) -> dict:

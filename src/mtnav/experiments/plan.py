@@ -5,13 +5,16 @@ sized before it starts. A run's length under the plateau rule is not known in ad
 length where the experiment's finished runs stopped, else the budget's guess (``plan.steps``, from the
 learning-curve study), and also states the worst case, every run to its maximum. The rate of a run is measured where it can be: finished runs of the same experiment under
 ``OUT`` (their ``steps / seconds``), else the budget's ``plan.rates`` (env steps/s of one job beside the others,
-measured on the machine the budget was written for). A finished run counts nothing; a partial one counts what is
+measured on the machine the budget was written for) scaled to this machine: by the median, over the experiments
+that have finished runs here, of their measured rate over the budget's (a budget's rates are one machine's, and a
+2-core machine 25 % slower makes a 20 h plan 27 h). A finished run counts nothing; a partial one counts what is
 left after its last checkpoint, and so does a finished run that stopped short of the budget's rule (``short``: it
 is extended). No run is expected to stop before the rule's ``min_steps``.
 """
 
 from __future__ import annotations
 
+import statistics
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -30,7 +33,7 @@ class PlannedRun:
     expected_steps: int  # the plan's guess of the run's whole length
     max_steps: int
     rate: float  # env steps/s of this job
-    rate_source: str  # "measured" (a finished run of this experiment) or "budget"
+    rate_source: str  # "measured" (a finished run of this experiment), "budget", or "budget x F" (scaled)
 
     @property
     def seconds(self) -> float:
@@ -58,10 +61,30 @@ def finished(budget: Budget, out: Path, experiment: str, cfg: Any = None) -> tup
     return lengths, (sum(rates) / len(rates) if rates else None)
 
 
+def budget_rate(budget: Budget, experiment: str) -> float:
+    """The budget's env steps/s for one job of ``experiment`` (its machine's, not necessarily this one's)."""
+    return float(budget.plan_rates.get(experiment, budget.plan_rates.get("default", DEFAULT_RATE)))
+
+
+def machine_factor(budget: Budget, out: Path) -> float | None:
+    """How fast this machine runs the budget's jobs against the budget's own rates: the median, over every
+    experiment of ``budget`` with finished runs under ``out``, of measured / budget rate (None: none finished).
+    The median, so that one experiment measured under a loaded machine does not set the whole plan."""
+    ratios = []
+    for name in budget.experiments:
+        if load_experiment(name).trains:
+            measured = finished(budget, out, name)[1]
+            if measured:
+                ratios.append(measured / budget_rate(budget, name))
+    return statistics.median(ratios) if ratios else None
+
+
 def plan(budget: Budget, out: Path, only: list[str] | None = None, left_out: list[str] | None = None
          ) -> list[PlannedRun]:
-    """Every (experiment, seed) of ``budget`` with what it still needs."""
+    """Every (experiment, seed) of ``budget`` with what it still needs; an experiment with no finished run here
+    is planned at the budget's rate times :func:`machine_factor`."""
     rows = []
+    factor = machine_factor(budget, out)
     for name in budget.experiments:
         if (only and name not in only) or (left_out and name in left_out):
             continue
@@ -73,7 +96,8 @@ def plan(budget: Budget, out: Path, only: list[str] | None = None, left_out: lis
                     int(budget.plan_steps.get(name, budget.plan_steps.get("default", max_steps))))
         expected = max(expected, cfg.min_steps) if cfg else expected
         expected = min(expected, max_steps) if max_steps else expected
-        rate = measured or float(budget.plan_rates.get(name, budget.plan_rates.get("default", DEFAULT_RATE)))
+        rate = measured or budget_rate(budget, name) * (factor or 1.0)
+        source = "measured" if measured else f"budget x {factor:.2f}" if factor else "budget"
         for seed in budget.seeds_of(name):
             job = Job(name, seed)
             if not exp.trains:
@@ -88,8 +112,7 @@ def plan(budget: Budget, out: Path, only: list[str] | None = None, left_out: lis
                 state = "short" if stopped_short(summary, cfg) else "done"
             elif state == "partial":
                 done = _checkpoint_step(folder)
-            rows.append(PlannedRun(job, state, done, max(expected, done), max_steps, rate,
-                                   "measured" if measured else "budget"))
+            rows.append(PlannedRun(job, state, done, max(expected, done), max_steps, rate, source))
     return rows
 
 
@@ -106,6 +129,10 @@ def plan_text(budget: Budget, rows: list[PlannedRun], jobs: int) -> str:
              f"{jobs} side by side",
              f"  expected: {steps / 1e6:.1f}M env steps, about {hours:.1f} h; worst case (every run to its maximum): "
              f"{worst / 1e6:.1f}M steps, {worst_hours:.1f} h (evaluations not counted)"]
+    scaled = next((r.rate_source for r in pending if r.rate_source.startswith("budget x")), None)
+    if scaled:
+        lines.append(f"  rates not measured here yet: the budget's {scaled.removeprefix('budget ')} (this machine: the "
+                     "median of measured / budget rate over the experiments finished here)")
     by_exp: dict[str, list[PlannedRun]] = {}
     for r in pending:
         by_exp.setdefault(r.job.experiment, []).append(r)
@@ -116,4 +143,4 @@ def plan_text(budget: Budget, rows: list[PlannedRun], jobs: int) -> str:
     return "\n".join(lines)
 
 
-__all__ = ["PlannedRun", "finished", "plan", "plan_text"]
+__all__ = ["PlannedRun", "budget_rate", "finished", "machine_factor", "plan", "plan_text"]
