@@ -132,3 +132,14 @@ def test_the_shipped_plateau_budget_plans_38_runs_tables_2_and_4_at_two_seeds():
     assert not third & {"no_mtc", "no_rma", "rma_all", "mt_zs_18_4", "mt_zs_14_8", "mt_paper"}
     assert {"mt", "doa", "baseline", "it_st", "it_st_nt_et", "robothor_mt"} <= third
     assert {r.max_steps for r in trained if r.job.experiment != "mt_paper"} == {4_000_000}
+
+
+def test_a_staged_budget_says_when_each_stage_is_done(tmp_path):
+    budget, out = _budget(tmp_path, BUDGET + "stages: [[mt]]\n"), tmp_path / "out"
+    _fake_run(run_dir(out, Job("mt", 0)), steps=1_750_000, seconds=875.0)  # 2,000/s, twice the budget's default
+    _fake_run(run_dir(out, Job("mt", 1)), checkpoint=500_000)
+    text = plan_text(budget, plan(budget, out), jobs=2)
+    # mt: (1.25M + 1.75M) / 2,000 = 1,500 s over 2 jobs = 0.21 h; then the baseline's 2 x 1.5M / 5,000 = 600 s more
+    assert "stage 1 (mt): 2 run(s), done after about 0.2 h" in text
+    assert "stage 2 (the rest): 2 run(s), done after about 0.3 h" in text
+    assert text.index("  mt ") < text.index("  baseline ")  # the experiments in the order they run

@@ -1,13 +1,16 @@
-"""The order a report's jobs run in (seed by seed), and which finished runs it extends under a longer rule."""
+"""The order a report's jobs run in (stage by stage, seed by seed), and which finished runs it extends under a longer rule."""
 
 from __future__ import annotations
 
 import json
+import re
 from pathlib import Path
+
+import pytest
 
 from mtnav.experiments import schedule
 from mtnav.experiments.runner import Job, preflight, run_dir, train_config_for
-from mtnav.experiments.spec import load_budget, load_experiment
+from mtnav.experiments.spec import ExperimentError, load_budget, load_experiment
 from mtnav.config.train import write_config
 
 BUDGET = """
@@ -37,6 +40,32 @@ def test_jobs_run_seed_by_seed_and_within_a_seed_the_longest_first(tmp_path: Pat
         ("baseline", 0, "train"), ("random", 0, "eval"), ("mt", 0, "reuse"),  # reused, but Figure 6 to record
         ("baseline", 1, "train"), ("mt", 1, "resume"), ("random", 1, "eval"),
         ("mt", 2, "train")]
+
+
+
+def test_stages_run_one_after_the_other_each_seed_by_seed(tmp_path: Path, monkeypatch) -> None:
+    path = tmp_path / "staged.yaml"
+    path.write_text(BUDGET + "stages: [[mt]]\n")  # mt's three seeds before anything else; the rest as one stage
+    budget = load_budget(str(path))
+    state = {("mt", 0): "reuse", ("mt", 1): "resume", ("random", 0): "eval", ("random", 1): "eval",
+             ("random", 2): "reuse"}
+    monkeypatch.setattr(schedule, "preflight", lambda exp, budget, job, *a, **k: state.get(
+        (job.experiment, job.seed), "train"))
+    _, todo = schedule.plan_jobs(budget, tmp_path / "out", {"ithor": "fp"}, allow_train=True)
+    assert [(j.experiment, j.seed, action) for j, action in todo] == [
+        ("mt", 0, "reuse"), ("mt", 1, "resume"), ("mt", 2, "train"),
+        ("baseline", 0, "train"), ("random", 0, "eval"), ("baseline", 1, "train"), ("random", 1, "eval")]
+
+
+def test_bad_stages_are_refused_by_key(tmp_path: Path) -> None:
+    path = tmp_path / "staged.yaml"
+    for stages, message in (("[[mt], [doa]]", "'stages' names 'doa', which is not one of 'experiments'"),
+                            ("[[mt], [baseline, mt]]", "'stages' names 'mt' in more than one place"),
+                            ("[mt]", "key 'stages' must be a list of non-empty lists"),
+                            ("[[]]", "key 'stages' must be a list of non-empty lists")):
+        path.write_text(BUDGET + f"stages: {stages}\n")
+        with pytest.raises(ExperimentError, match=re.escape(message)):
+            load_budget(str(path))
 
 
 RULED = """

@@ -133,10 +133,18 @@ def plan_text(budget: Budget, rows: list[PlannedRun], jobs: int) -> str:
     if scaled:
         lines.append(f"  rates not measured here yet: the budget's {scaled.removeprefix('budget ')} (this machine: the "
                      "median of measured / budget rate over the experiments finished here)")
+    if budget.stages:  # when each stage's claims can be judged, at the expected lengths
+        total = 0.0
+        for i in range(len(budget.stages) + 1):
+            rs = [r for r in pending if budget.stage_of(r.job.experiment) == i]
+            if rs:
+                total += sum(r.seconds for r in rs) / 3600 / jobs
+                names = ", ".join(budget.stages[i]) if i < len(budget.stages) else "the rest"
+                lines.append(f"  stage {i + 1} ({names}): {len(rs)} run(s), done after about {total:.1f} h")
     by_exp: dict[str, list[PlannedRun]] = {}
     for r in pending:
         by_exp.setdefault(r.job.experiment, []).append(r)
-    for name, rs in by_exp.items():
+    for name, rs in sorted(by_exp.items(), key=lambda kv: budget.stage_of(kv[0])):  # in the order they run
         left = sum(max(r.expected_steps - r.done_steps, 0) for r in rs)
         lines.append(f"  {name:<18} {len(rs)} run(s), {left / 1e6:.2f}M steps left at {rs[0].rate:,.0f} steps/s "
                      f"({rs[0].rate_source}), max {rs[0].max_steps / 1e6:.2f}M each")

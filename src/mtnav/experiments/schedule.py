@@ -3,9 +3,12 @@
 Order of work: the datasets are built (or found complete); every job is checked before anything runs, so a run
 folder that belongs to another experiment or dataset — or, with ``allow_train=False``, a run that does not exist —
 stops at once with an error naming it; then the jobs run, ``jobs`` at a time in worker processes (each with its
-share of the cores), seed by seed: every experiment's first seed before any experiment's second, so a report cut
-short over several sittings has every row at one seed fewer rather than some rows whole and others missing; within
-a seed, the longest work first. A failed job never stops the others: it is counted in ``failures``. The
+share of the cores), stage by stage and within a stage seed by seed. A budget's ``stages`` group the rows that
+decide claims together (MT and DOA first: most of the paper's claims compare them), so a report cut short over
+several sittings has its most important claims judged on every seed rather than every row at one seed, which
+judges none; within a stage every experiment's first seed runs before any experiment's second, so a sitting cut
+short leaves that stage's rows one seed short, not some whole and others missing. A budget without stages is one
+stage. Within a seed, the longest work first. A failed job never stops the others: it is counted in ``failures``. The
 report (:mod:`mtnav.report.build`) then reads the evaluations this leaves under ``OUT``.
 """
 
@@ -73,7 +76,8 @@ def prepare_datasets(budget: Budget, out: Path) -> dict[str, Path]:
 def plan_jobs(budget: Budget, out: Path, fingerprints: dict[str, str], allow_train: bool,
               only: Sequence[str] = (), left_out: Sequence[str] = (), embeddings: str | None = None,
               partial: bool = False) -> tuple[list[Job], list[tuple[Job, str]]]:
-    """Every wanted job, and those with work to do (train, resume, extend, eval), seed by seed, longest first.
+    """Every wanted job, and those with work to do (train, resume, extend, eval), stage by stage, seed by seed,
+    longest first.
 
     Each job is checked before any runs, so a mismatched run folder stops the report here.
     """
@@ -90,7 +94,7 @@ def plan_jobs(budget: Budget, out: Path, fingerprints: dict[str, str], allow_tra
             continue  # a run not finished yet: the partial report lists it as missing
         if action != "reuse" or (_records_figure(budget, job) and not recorded_path(out, job).is_file()):
             todo.append((job, action))
-    todo.sort(key=lambda ja: (_seed_rank(budget, ja[0]), ORDER[ja[1]]))
+    todo.sort(key=lambda ja: (budget.stage_of(ja[0].experiment), _seed_rank(budget, ja[0]), ORDER[ja[1]]))
     return wanted, todo
 
 

@@ -28,7 +28,7 @@ class ExperimentError(MtnavError, ValueError):
 
 EXPERIMENT_KEYS = {"description", "dataset", "model", "model_overrides", "train_overrides"}
 BUDGET_KEYS = {"description", "seeds", "jobs", "datasets", "train", "eval", "experiments", "figure_experiment",
-               "first_seed_only", "seed_counts", "experiment_options", "plan"}
+               "first_seed_only", "seed_counts", "experiment_options", "plan", "stages"}
 PLAN_KEYS = {"steps", "rates"}
 DATASET_KEYS = {"path", "scenes", "split", "episodes", "lists", "selection_overlap"}
 TRAIN_KEYS = {"preset", "options", "model_options"}
@@ -123,7 +123,14 @@ class Budget:
     # per experiment or under "default"
     plan_steps: dict[str, int] = field(default_factory=dict)
     plan_rates: dict[str, float] = field(default_factory=dict)
+    # groups of experiments run one group after the other, each seed by seed: the rows that decide the most claims
+    # first, all their seeds, before the next group starts; experiments in no group run after the last
+    stages: tuple[tuple[str, ...], ...] = ()
     source: str = ""
+
+    def stage_of(self, experiment: str) -> int:
+        """The place of ``experiment``'s group in :attr:`stages` (after every group: in none)."""
+        return next((i for i, group in enumerate(self.stages) if experiment in group), len(self.stages))
 
     @property
     def free_cells(self) -> str | None:
@@ -225,6 +232,18 @@ def load_experiment(name: str) -> Experiment:
     return exp
 
 
+def _stages(stages: list, path: Path) -> tuple[tuple[str, ...], ...]:
+    """The budget's ``stages``: a list of non-empty lists of experiment names, each name in one group at most."""
+    if not all(isinstance(g, list) and g and all(isinstance(e, str) for e in g) for g in stages):
+        raise ExperimentError(f"{path}: key 'stages' must be a list of non-empty lists of experiment names, "
+                              f"got {stages!r}")
+    names = [e for g in stages for e in g]
+    twice = next((e for e in names if names.count(e) > 1), None)
+    if twice:
+        raise ExperimentError(f"{path}: 'stages' names {twice!r} in more than one place")
+    return tuple(tuple(g) for g in stages)
+
+
 def load_budget(name: str) -> Budget:
     """The budget (report preset) called ``name`` or in the YAML file ``name``; its experiments are checked too."""
     path = _locate(name, "budgets", "report preset")
@@ -279,8 +298,10 @@ def load_budget(name: str) -> Budget:
         seed_counts=dict(_need(data, "seed_counts", dict, path, {})),
         experiment_options=dict(_need(data, "experiment_options", dict, path, {})),
         plan_steps={k: int(v) for k, v in (plan.get("steps") or {}).items()},
-        plan_rates={k: float(v) for k, v in (plan.get("rates") or {}).items()}, source=str(path))
+        plan_rates={k: float(v) for k, v in (plan.get("rates") or {}).items()},
+        stages=_stages(_need(data, "stages", list, path, []), path), source=str(path))
     for key, names in (("first_seed_only", budget.first_seed_only), ("seed_counts", budget.seed_counts),
+                       ("stages", [e for group in budget.stages for e in group]),
                        ("experiment_options", budget.experiment_options),
                        ("plan.steps", {k: 0 for k in budget.plan_steps if k != "default"}),
                        ("plan.rates", {k: 0 for k in budget.plan_rates if k != "default"})):

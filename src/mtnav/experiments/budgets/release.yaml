@@ -5,8 +5,11 @@
 # Baseline near 22M and save little elsewhere). The `small` model on the quick preset's schedule; every run
 # validates on all 1,000 val episodes (250 of each room type) every 1M steps, 5 standard errors of a 1,000-episode
 # SR apart at most. R_MA is paid over the paper's share (1/15) of the 30M. Every row trains the same seeds, so its
-# differences pair by seed; the jobs run seed by seed, so a sitting cut short leaves every row one seed short, not
-# some rows missing (seed 0 of every row first). iTHOR is tested on 250 episodes of each room type (1,000);
+# differences pair by seed. The jobs run in stages, the rows that decide the most claims first, each stage seed by
+# seed: MT and DOA (6 iTHOR claims, 2 RoboTHOR), then the Baseline and IT+ST (7 more iTHOR claims, 1 RoboTHOR),
+# MT-ZS (its 2 sanity rows and Table 9), IT+ST+NT and IT+ST+NT+ET (Table 1's 3 more), Table 2's ablations (3), then
+# Random and the paper-size MT. A claim is judged only on paired seeds, so a sitting cut short leaves whole claims
+# judged rather than every row at one seed, which judges none. iTHOR is tested on 250 episodes of each room type (1,000);
 # RoboTHOR on 500 episodes of its Val2-3 apartments (its test split here; Val1 chooses the checkpoints). The
 # paper-size MT is a check row of 5M steps.
 # plan: each job's rate as one of two side by side, measured idle on a 2-core AMD EPYC by `mtnav bench rows --runs
@@ -30,6 +33,8 @@ eval:
   record_episodes: 10
 experiments: [random, baseline, it_st, doa, mt, it_st_nt, it_st_nt_et, no_mtc, no_rma, rma_all, mt_zs_18_4,
               mt_zs_14_8, robothor_random, robothor_baseline, robothor_doa, robothor_mt, mt_paper]
+stages: [[doa, mt, robothor_doa, robothor_mt], [baseline, it_st, robothor_baseline], [mt_zs_18_4, mt_zs_14_8],
+         [it_st_nt, it_st_nt_et], [no_mtc, no_rma, rma_all]]
 figure_experiment: mt
 plan:
   steps: {default: 30000000, mt_paper: 5000000}
