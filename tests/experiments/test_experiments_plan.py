@@ -65,7 +65,7 @@ def test_the_plan_counts_what_is_left_at_the_measured_rate(tmp_path):
     assert rows["baseline", 0].seconds == pytest.approx(1_500_000 / 5000)
     text = plan_text(budget, list(rows.values()), jobs=2)
     # left: mt 1.25M + 1.75M, baseline 2 x 1.5M = 6.0M steps; (625 + 875 + 2 x 300) s / 2 jobs = 0.29 h
-    assert "8 runs, 1 done, 1 partial, 0 to extend, 3 to train" in text
+    assert "5 trained runs (and 3 evaluated only): 1 done, 1 partial, 0 to extend, 3 to train" in text
     assert "expected: 6.0M env steps, about 0.3 h" in text
     # worst: mt 3.5M + 4M at 2,000/s, baseline 2 x 3M at 5,000/s: (1750 + 2000 + 1200) s / 2 = 0.69 h
     assert "worst case (every run to its maximum): 13.5M steps, 0.7 h" in text

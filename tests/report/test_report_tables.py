@@ -174,6 +174,7 @@ def test_the_report_files_complete_then_partial(evals, tmp_path) -> None:
     partial = write_report(BudgetRun(BUDGET, out, data={}, fingerprints={}, embeddings="minilm", only=["mt"]))
     assert not partial.complete and partial.markdown == out / "report.partial.md"
     assert partial.missing == ["doa seed 1"] and "**PARTIAL REPORT**" in partial.markdown.read_text()
+    assert f"compute plan of report '{BUDGET.name}'" in partial.markdown.read_text()  # and what is left to train
     assert (out / "report.md").read_bytes() == before
 
 

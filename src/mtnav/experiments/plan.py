@@ -123,7 +123,9 @@ def plan_text(budget: Budget, rows: list[PlannedRun], jobs: int) -> str:
     worst = sum(max(r.max_steps - r.done_steps, 0) for r in pending)
     hours, worst_hours = (sum(r.seconds for r in pending) / 3600 / jobs,
                           sum(r.worst_seconds for r in pending) / 3600 / jobs)
-    lines = [f"compute plan of report {budget.name!r}: {len(rows)} runs, {sum(r.state == 'done' for r in rows)} done, "
+    trained = [r for r in rows if r.state != "eval-only"]
+    lines = [f"compute plan of report {budget.name!r}: {len(trained)} trained runs (and {len(rows) - len(trained)} "
+             f"evaluated only): {sum(r.state == 'done' for r in rows)} done, "
              f"{sum(r.state == 'partial' for r in rows)} partial, {sum(r.state == 'short' for r in rows)} to extend, "
              f"{sum(r.state == 'missing' for r in rows)} to train, "
              f"{jobs} side by side",

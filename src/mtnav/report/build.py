@@ -215,6 +215,9 @@ def render(budget: Budget, out: Path, tables: list[Table], figures_written: list
             by_exp.setdefault(exp, []).append(seed)
         lines += [f"- {e}: seed{'s' if len(ss) > 1 else ''} {', '.join(ss)}" for e, ss in by_exp.items()]
         lines += [f"- failed: {f}" for f in failures] + [""]
+        if info.get("plan"):
+            lines += [f"What is left to train (`mtnav report {budget.name} --plan`, at this machine's rates where it "
+                      "has measured them):", "", "```", info["plan"], "```", ""]
     if short:
         lines += ["**Runs still to be extended** — they stopped before the budget's stopping rule would have stopped "
                   "them (it was lengthened since), and their figures here are those of the shorter run: "
@@ -319,6 +322,10 @@ def write_report(run: BudgetRun, t0: float | None = None) -> ReportResult:
             "embeddings": run.embeddings and Path(run.embeddings).name,
             "left_out": run.left_out, "curves": curves, "curve_levels": levels,
             "runs": runs, "train_minutes": sum(r["seconds"] for r in runs) / 60.0}
+    if not complete:  # a partial report says what is left and how long it takes
+        from mtnav.experiments.plan import plan, plan_text
+
+        info["plan"] = plan_text(budget, plan(budget, out), budget.jobs)
     text = render(budget, out, tables, figs, missing, failures, info, short)
     stem = "report" if complete else "report.partial"
     if complete:  # a complete report supersedes an earlier partial one
