@@ -87,6 +87,34 @@ def test_unmeasured_rates_scale_by_the_median_of_this_machines_ratios(tmp_path):
     assert rows["mt", 1].rate == pytest.approx(2000.0)  # its own measurement, not the factor
 
 
+def _metrics_lines(folder: Path, *records: dict) -> None:
+    (folder / "metrics").mkdir(exist_ok=True)
+    (folder / "metrics" / "train.jsonl").write_text("".join(json.dumps(r) + "\n" for r in records))
+
+
+def test_an_unfinished_run_measures_this_machine_before_any_finishes(tmp_path):
+    budget = _budget(tmp_path, BUDGET.replace("[random, baseline, mt]", "[random, baseline, it_st, mt]"))
+    out = tmp_path / "out"
+    mt0, mt1 = run_dir(out, Job("mt", 0)), run_dir(out, Job("mt", 1))
+    _fake_run(mt0, checkpoint=500_000)
+    _fake_run(mt1, checkpoint=500_000)
+    # the last line is the current sitting's rate (an earlier line's 900/s does not count); a line being written
+    # at the end is skipped
+    _metrics_lines(mt0, {"step": 100_000, "fps": 900.0}, {"step": 600_000, "fps": 600.0})
+    (mt0 / "metrics" / "train.jsonl").open("a").write('{"step": 6')
+    _metrics_lines(mt1, {"step": 600_000, "fps": 400.0})
+    rows = {(r.job.experiment, r.job.seed): r for r in plan(budget, out)}
+    assert rows["mt", 2].rate == pytest.approx(500.0)  # the mean of 600 and 400
+    assert rows["mt", 2].rate_source == "measured, unfinished"
+    # mt runs at half the budget's default 1,000/s here, so the unmeasured rows plan at half theirs
+    assert machine_factor(budget, out) == pytest.approx(0.5)
+    assert rows["baseline", 0].rate == pytest.approx(1250.0) and rows["baseline", 0].rate_source == "budget x 0.50"
+    # once a run of mt has finished, its rate wins over the unfinished ones'
+    _fake_run(run_dir(out, Job("mt", 2)), steps=2_000_000, seconds=1000.0)
+    rows = {(r.job.experiment, r.job.seed): r for r in plan(budget, out)}
+    assert rows["mt", 0].rate == pytest.approx(2000.0) and rows["mt", 0].rate_source == "measured"
+
+
 def _stopped(steps: int, reason: str, curve: list[tuple[int, float]] = ()) -> dict:
     return {"steps": steps, "seconds": steps / 2000, "stop": {"reason": reason, "val_curve": [list(p) for p in curve]}}
 

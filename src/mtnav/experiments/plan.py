@@ -4,7 +4,9 @@ Printed before anything trains (and alone by ``mtnav report PRESET --plan``), so
 sized before it starts. A run's length under the plateau rule is not known in advance: the plan takes the
 length where the experiment's finished runs stopped, else the budget's guess (``plan.steps``, from the
 learning-curve study), and also states the worst case, every run to its maximum. The rate of a run is measured where it can be: finished runs of the same experiment under
-``OUT`` (their ``steps / seconds``), else the budget's ``plan.rates`` (env steps/s of one job beside the others,
+``OUT`` (their ``steps / seconds``), else its unfinished ones (the env steps/s of their current sitting, from the
+last line of ``metrics/train.jsonl``: a first iTHOR run, hours from its end, already says this machine's speed),
+else the budget's ``plan.rates`` (env steps/s of one job beside the others,
 measured on the machine the budget was written for) scaled to this machine: by the median, over the experiments
 that have finished runs here, of their measured rate over the budget's (a budget's rates are one machine's, and a
 2-core machine 25 % slower makes a 20 h plan 27 h). A finished run counts nothing; a partial one counts what is
@@ -14,6 +16,7 @@ is extended). No run is expected to stop before the rule's ``min_steps``.
 
 from __future__ import annotations
 
+import json
 import statistics
 from dataclasses import dataclass
 from pathlib import Path
@@ -33,7 +36,7 @@ class PlannedRun:
     expected_steps: int  # the plan's guess of the run's whole length
     max_steps: int
     rate: float  # env steps/s of this job
-    rate_source: str  # "measured" (a finished run of this experiment), "budget", or "budget x F" (scaled)
+    rate_source: str  # "measured" (finished runs of this experiment), "measured, unfinished", "budget", "budget x F"
 
     @property
     def seconds(self) -> float:
@@ -61,6 +64,48 @@ def finished(budget: Budget, out: Path, experiment: str, cfg: Any = None) -> tup
     return lengths, (sum(rates) / len(rates) if rates else None)
 
 
+def _last_line(path: Path, tail_bytes: int = 8192) -> dict[str, Any] | None:
+    """The last complete JSON line of a metrics file that grows while a run trains (read from its end)."""
+    try:
+        with path.open("rb") as f:
+            f.seek(max(f.seek(0, 2) - tail_bytes, 0))
+            lines = f.read().splitlines()
+    except OSError:
+        return None
+    for line in reversed(lines):
+        try:
+            record = json.loads(line)
+        except ValueError:  # the line being written, or the cut head of the tail
+            continue
+        if isinstance(record, dict):
+            return record
+    return None
+
+
+def unfinished_rate(budget: Budget, out: Path, experiment: str) -> float | None:
+    """The mean env steps/s of the unfinished runs of ``experiment`` under ``out``, each its current sitting's
+    (``fps`` of its last metrics line: steps this sitting over its wall time, validations included); None: none
+    has logged yet."""
+    rates = []
+    for seed in budget.seeds_of(experiment):
+        folder = run_dir(out, Job(experiment, seed))
+        if run_state(folder) == "partial":
+            record = _last_line(folder / "metrics" / "train.jsonl") or {}
+            fps = record.get("fps")
+            if isinstance(fps, (int, float)) and fps > 0:
+                rates.append(float(fps))
+    return sum(rates) / len(rates) if rates else None
+
+
+def measured_rate(budget: Budget, out: Path, experiment: str) -> tuple[float | None, str]:
+    """This machine's env steps/s for one job of ``experiment``: its finished runs', else its unfinished ones'."""
+    done = finished(budget, out, experiment)[1]
+    if done:
+        return done, "measured"
+    running = unfinished_rate(budget, out, experiment)
+    return running, "measured, unfinished"
+
+
 def budget_rate(budget: Budget, experiment: str) -> float:
     """The budget's env steps/s for one job of ``experiment`` (its machine's, not necessarily this one's)."""
     return float(budget.plan_rates.get(experiment, budget.plan_rates.get("default", DEFAULT_RATE)))
@@ -68,12 +113,12 @@ def budget_rate(budget: Budget, experiment: str) -> float:
 
 def machine_factor(budget: Budget, out: Path) -> float | None:
     """How fast this machine runs the budget's jobs against the budget's own rates: the median, over every
-    experiment of ``budget`` with finished runs under ``out``, of measured / budget rate (None: none finished).
-    The median, so that one experiment measured under a loaded machine does not set the whole plan."""
+    experiment of ``budget`` measured under ``out`` (:func:`measured_rate`), of measured / budget rate (None: none
+    measured). The median, so that one experiment measured under a loaded machine does not set the whole plan."""
     ratios = []
     for name in budget.experiments:
         if load_experiment(name).trains:
-            measured = finished(budget, out, name)[1]
+            measured = measured_rate(budget, out, name)[0]
             if measured:
                 ratios.append(measured / budget_rate(budget, name))
     return statistics.median(ratios) if ratios else None
@@ -81,8 +126,8 @@ def machine_factor(budget: Budget, out: Path) -> float | None:
 
 def plan(budget: Budget, out: Path, only: list[str] | None = None, left_out: list[str] | None = None
          ) -> list[PlannedRun]:
-    """Every (experiment, seed) of ``budget`` with what it still needs; an experiment with no finished run here
-    is planned at the budget's rate times :func:`machine_factor`."""
+    """Every (experiment, seed) of ``budget`` with what it still needs; an experiment not measured here is
+    planned at the budget's rate times :func:`machine_factor`."""
     rows = []
     factor = machine_factor(budget, out)
     for name in budget.experiments:
@@ -91,13 +136,14 @@ def plan(budget: Budget, out: Path, only: list[str] | None = None, left_out: lis
         exp = load_experiment(name)
         cfg = length_config(budget, name) if exp.trains else None
         max_steps = cfg.total_steps if cfg else 0
-        lengths, measured = finished(budget, out, name, cfg)
+        lengths = finished(budget, out, name, cfg)[0]
+        measured, measured_source = measured_rate(budget, out, name) if exp.trains else (None, "")
         expected = (round(sum(lengths) / len(lengths)) if lengths else
                     int(budget.plan_steps.get(name, budget.plan_steps.get("default", max_steps))))
         expected = max(expected, cfg.min_steps) if cfg else expected
         expected = min(expected, max_steps) if max_steps else expected
         rate = measured or budget_rate(budget, name) * (factor or 1.0)
-        source = "measured" if measured else f"budget x {factor:.2f}" if factor else "budget"
+        source = measured_source if measured else f"budget x {factor:.2f}" if factor else "budget"
         for seed in budget.seeds_of(name):
             job = Job(name, seed)
             if not exp.trains:
@@ -134,7 +180,7 @@ def plan_text(budget: Budget, rows: list[PlannedRun], jobs: int) -> str:
     scaled = next((r.rate_source for r in pending if r.rate_source.startswith("budget x")), None)
     if scaled:
         lines.append(f"  rates not measured here yet: the budget's {scaled.removeprefix('budget ')} (this machine: the "
-                     "median of measured / budget rate over the experiments finished here)")
+                     "median of measured / budget rate over the experiments measured here)")
     if budget.stages:  # when each stage's claims can be judged, at the expected lengths
         total = 0.0
         for i in range(len(budget.stages) + 1):
@@ -153,4 +199,5 @@ def plan_text(budget: Budget, rows: list[PlannedRun], jobs: int) -> str:
     return "\n".join(lines)
 
 
-__all__ = ["PlannedRun", "budget_rate", "finished", "machine_factor", "plan", "plan_text"]
+__all__ = ["PlannedRun", "budget_rate", "finished", "machine_factor", "measured_rate", "plan", "plan_text",
+           "unfinished_rate"]
