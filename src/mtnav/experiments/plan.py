@@ -97,13 +97,13 @@ def unfinished_rate(budget: Budget, out: Path, experiment: str) -> float | None:
     return sum(rates) / len(rates) if rates else None
 
 
-def measured_rate(budget: Budget, out: Path, experiment: str) -> tuple[float | None, str]:
-    """This machine's env steps/s for one job of ``experiment``: its finished runs', else its unfinished ones'."""
-    done = finished(budget, out, experiment)[1]
+def measured_rate(budget: Budget, out: Path, experiment: str, done: float | None = None) -> tuple[float | None, str]:
+    """This machine's env steps/s for one job of ``experiment``: its finished runs' (``done``, when the caller has
+    read them already), else its unfinished ones'."""
+    done = done or finished(budget, out, experiment)[1]
     if done:
         return done, "measured"
-    running = unfinished_rate(budget, out, experiment)
-    return running, "measured, unfinished"
+    return unfinished_rate(budget, out, experiment), "measured, unfinished"
 
 
 def budget_rate(budget: Budget, experiment: str) -> float:
@@ -136,8 +136,8 @@ def plan(budget: Budget, out: Path, only: list[str] | None = None, left_out: lis
         exp = load_experiment(name)
         cfg = length_config(budget, name) if exp.trains else None
         max_steps = cfg.total_steps if cfg else 0
-        lengths = finished(budget, out, name, cfg)[0]
-        measured, measured_source = measured_rate(budget, out, name) if exp.trains else (None, "")
+        lengths, done_rate = finished(budget, out, name, cfg)
+        measured, measured_source = measured_rate(budget, out, name, done_rate) if exp.trains else (None, "")
         expected = (round(sum(lengths) / len(lengths)) if lengths else
                     int(budget.plan_steps.get(name, budget.plan_steps.get("default", max_steps))))
         expected = max(expected, cfg.min_steps) if cfg else expected
