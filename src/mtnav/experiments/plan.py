@@ -8,7 +8,7 @@ learning-curve study), and also states the worst case, every run to its maximum.
 last line of ``metrics/train.jsonl``: a first iTHOR run, hours from its end, already says this machine's speed),
 else the budget's ``plan.rates`` (env steps/s of one job beside the others,
 measured on the machine the budget was written for) scaled to this machine: by the median, over the experiments
-that have finished runs here, of their measured rate over the budget's (a budget's rates are one machine's, and a
+measured here (finished or unfinished), of their measured rate over the budget's (a budget's rates are one machine's, and a
 2-core machine 25 % slower makes a 20 h plan 27 h). A finished run counts nothing; a partial one counts what is
 left after its last checkpoint, and so does a finished run that stopped short of the budget's rule (``short``: it
 is extended). No run is expected to stop before the rule's ``min_steps``.
@@ -97,10 +97,9 @@ def unfinished_rate(budget: Budget, out: Path, experiment: str) -> float | None:
     return sum(rates) / len(rates) if rates else None
 
 
-def measured_rate(budget: Budget, out: Path, experiment: str, done: float | None = None) -> tuple[float | None, str]:
-    """This machine's env steps/s for one job of ``experiment``: its finished runs' (``done``, when the caller has
-    read them already), else its unfinished ones'."""
-    done = done or finished(budget, out, experiment)[1]
+def measured_rate(budget: Budget, out: Path, experiment: str, done: float | None) -> tuple[float | None, str]:
+    """This machine's env steps/s for one job of ``experiment``: ``done`` (its finished runs' rate, from
+    :func:`finished`) where there is one, else its unfinished runs'."""
     if done:
         return done, "measured"
     return unfinished_rate(budget, out, experiment), "measured, unfinished"
@@ -118,7 +117,7 @@ def machine_factor(budget: Budget, out: Path) -> float | None:
     ratios = []
     for name in budget.experiments:
         if load_experiment(name).trains:
-            measured = measured_rate(budget, out, name)[0]
+            measured = measured_rate(budget, out, name, finished(budget, out, name)[1])[0]
             if measured:
                 ratios.append(measured / budget_rate(budget, name))
     return statistics.median(ratios) if ratios else None
